@@ -1,0 +1,3 @@
+"""trackkit: disc golf throws measured from camera footage."""
+
+__version__ = "0.1.0"
