@@ -216,6 +216,9 @@ def heading(xy, t, window: float = 0.3) -> float:
     ``x(t)`` and ``y(t)`` are fitted by least squares with straight lines over the valid points
     within ``window`` seconds of the first valid time; the heading is the direction of the fitted
     velocity, so it follows the direction of travel and is robust to noise across the path.
+    The fit measures the mean velocity over the window (the velocity near its middle), so the
+    window should be short against the path's curvature: a few frames to a few tenths of a
+    second for a drone track.
 
     Parameters
     ----------

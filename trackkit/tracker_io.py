@@ -213,7 +213,7 @@ def write_tracker(path, t, x, y, *, name: str = "mass_A", extra: Mapping[str, ob
         On a bad name, column name or column length, infinite values, or a missing folder.
     """
     path = Path(path)
-    if not isinstance(name, str) or not name.strip() or "\n" in name or "\r" in name:
+    if not isinstance(name, str) or not name.strip() or name.splitlines() != [name]:
         raise ValueError(f"name: expected a one-line, non-blank track name, got {name!r}")
     if name.strip() != name:
         raise ValueError(f"name: leading or trailing whitespace would not survive a read, got {name!r}")
