@@ -6,6 +6,8 @@ session's ``truth.csv`` share :data:`RELEASE_COLUMNS`.
 
 from __future__ import annotations
 
+from simcore.columns import TRAJECTORY_COLUMNS
+
 #: Release parameters in CSV units (degrees, m/s, rad/s), in the order they are written.
 RELEASE_PARAMETERS: tuple[str, ...] = (
     "speed_mps",
@@ -38,10 +40,7 @@ RELEASE_COLUMNS: tuple[str, ...] = (
 MEASURED_PATH_COLUMNS: tuple[str, ...] = ("t", "x", "y")
 
 #: ``paths/<throw>_simulated.csv`` and the true paths of a synthetic session.
-SIMULATED_PATH_COLUMNS: tuple[str, ...] = (
-    "t", "x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi",
-    "alpha", "beta", "lift", "drag", "moment", "roll_rate",
-)
+SIMULATED_PATH_COLUMNS: tuple[str, ...] = TRAJECTORY_COLUMNS
 
 #: ``comparison.csv``: one row per throw.
 COMPARISON_COLUMNS: tuple[str, ...] = (
