@@ -8,8 +8,12 @@
 """
 
 from . import frames
+from .compare import PathComparison, compare_paths, heading, path_length
 from .discs import ALIASES, DEFAULT_MASS, LIBRARY, Disc, disc_from_mapping, library, load_disc
 from .frames import body_axes
+from .geometry import (DiscInertia, DiscProfile, disc_mesh, inertia_from_mesh, inertia_from_profile,
+                       profile_polyline, revolve_profile)
+from .montecarlo import MonteCarloResult, Uncertainty, monte_carlo
 from .release import (
     DEFAULT_RELEASE_HEIGHT,
     ReleaseParameters,
@@ -32,4 +36,7 @@ __all__ = [
     "FlightError", "Integration", "ReleaseParameters", "Trajectory", "Wind", "body_axes",
     "disc_from_mapping", "frames", "library", "load_disc", "release_attitude",
     "release_attitude_heading", "release_velocity", "simulate", "simulate_batch",
+    "PathComparison", "compare_paths", "heading", "path_length", "DiscInertia", "DiscProfile",
+    "disc_mesh", "inertia_from_mesh", "inertia_from_profile", "profile_polyline",
+    "revolve_profile", "MonteCarloResult", "Uncertainty", "monte_carlo",
 ]
