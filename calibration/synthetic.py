@@ -129,9 +129,11 @@ def _mip_level(tu: np.ndarray, tv: np.ndarray, behind: np.ndarray, levels: list[
     th, tw = levels[0].shape[:2]
     with np.errstate(invalid="ignore"):
         visible = ~sb & (su >= 0) & (su < tw) & (sv >= 0) & (sv < th)
-        du = np.hypot(np.diff(su, axis=1), np.diff(sv, axis=1))[:, :][visible[:, 1:] & visible[:, :-1]]
-        dv = np.hypot(np.diff(su, axis=0), np.diff(sv, axis=0))[visible[1:] & visible[:-1]]
-    footprints = np.concatenate([du, dv]) / step
+        du = np.hypot(np.diff(su, axis=1), np.diff(sv, axis=1))[:-1, :]
+        dv = np.hypot(np.diff(su, axis=0), np.diff(sv, axis=0))[:, :-1]
+        both = visible[:-1, :-1] & visible[1:, :-1] & visible[:-1, 1:]
+        # the larger footprint decides (anisotropic minification of tilted planes aliases otherwise)
+        footprints = np.maximum(du, dv)[both] / step
     footprints = footprints[np.isfinite(footprints)]
     if footprints.size == 0:
         return 0
