@@ -75,7 +75,12 @@ def _failed(reason: str, **kwargs: Any) -> IntrinsicsResult:
 
 
 def sharpness(image: np.ndarray, pixels: np.ndarray | None = None) -> float:
-    """Variance of the Laplacian (grey levels^2), over the bounding box of ``pixels`` if given."""
+    """Variance of the Laplacian (grey levels^2) of the image smoothed with a 1-pixel Gaussian.
+
+    The smoothing keeps sensor noise from passing for detail: a sharp board scores 50..150, a
+    board blurred by 2 pixels ~15, by 3 pixels or more < 7. Over the bounding box of ``pixels``
+    (the detected corners) if given.
+    """
     if pixels is not None and len(pixels):
         x0, y0 = np.floor(pixels.min(axis=0)).astype(int)
         x1, y1 = np.ceil(pixels.max(axis=0)).astype(int)
@@ -83,7 +88,8 @@ def sharpness(image: np.ndarray, pixels: np.ndarray | None = None) -> float:
         image = image[max(y0, 0): min(y1 + 1, h), max(x0, 0): min(x1 + 1, w)]
         if image.size < 16:
             return 0.0
-    return float(cv2.Laplacian(image, cv2.CV_64F).var())
+    smooth = cv2.GaussianBlur(image.astype(np.float32), (0, 0), 1.0)
+    return float(cv2.Laplacian(smooth, cv2.CV_32F).var())
 
 
 def detect_views(
@@ -303,8 +309,8 @@ def calibrate_intrinsics(
     median_sharp = float(np.median(frame_sharpness)) if frame_sharpness else 0.0
     if not views:
         hint = ""
-        if median_sharp < 20.0:
-            hint = f"; the video looks blurred (sharpness {median_sharp:.1f}, a sharp board gives > 100)"
+        if median_sharp < 15.0:
+            hint = f"; the video looks blurred (sharpness {median_sharp:.1f}, a sharp board gives > 50)"
         return _failed(
             f"board never found in {scanned} frames scanned of {label} (looked for a {board.type} "
             f"{board.squares_x}x{board.squares_y} squares{', dictionary ' + board.dictionary if board.type == 'charuco' else ''}"
@@ -315,7 +321,7 @@ def calibrate_intrinsics(
     keep = sharp >= 0.4 * float(np.median(sharp))
     usable = [v for v, k in zip(views, keep) if k]
     warnings = []
-    if np.median(sharp) < 30.0:
+    if np.median(sharp) < 20.0:
         warnings.append(f"the video looks blurred (median sharpness over the board {np.median(sharp):.1f}); "
                         "use a faster shutter and good light")
     if len(usable) < min_views:
