@@ -66,6 +66,7 @@ import dataclasses
 import functools
 import logging
 import math
+import numbers
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -106,6 +107,9 @@ PathLike = str | os.PathLike[str]
 _TEXT_VIDEO_CODECS = frozenset({"ansi", "bintext", "xbin", "idf", "text"})
 
 _SVT_MAX_FPS = 240
+
+# A decoder that fails this many packets in a row is not going to resynchronise.
+_MAX_FAILURES_IN_A_ROW = 100
 
 _ENCODERS = {"h264": "libx264", "libx264": "libx264", "av1": "libsvtav1", "libsvtav1": "libsvtav1"}
 
@@ -562,7 +566,7 @@ def find_gaps(pts: np.ndarray, fps: float | Fraction | None = None, *,
 def _check_seconds(name: str, value: float | None) -> float | None:
     if value is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, (int, float, Fraction)):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be seconds (a number) or None, got {type(value).__name__}")
     if not math.isfinite(float(value)) or float(value) < 0:
         raise ValueError(f"{name} must be a finite number of seconds >= 0, got {value}")
@@ -670,28 +674,41 @@ class FrameReader(Iterator[Frame]):
                     self.path, seconds)
         return i
 
+    def _note(self, problems: list[str], what: str) -> None:
+        where = "" if self.last_good is None else f" (after frame index {self.last_good.index})"
+        # Keep the first occurrence of each kind of problem, with where it first happened.
+        if not any(p.startswith(what) for p in problems):
+            problems.append(what + where)
+
     def _decoded(self, container, stream, problems: list[str]):
         """Decoded frames in presentation order; demux/decode failures go to `problems`."""
         demux = container.demux(stream)
+        failures_in_a_row = 0
         while True:
             try:
                 packet = next(demux)
             except StopIteration:
                 return
             except av.error.FFmpegError as exc:
-                problems.append(f"reading packets failed: {exc.strerror or exc}")
+                self._note(problems, f"reading packets failed: {exc.strerror or exc}")
                 return
             if packet.size:
                 for stamp in (packet.pts, packet.dts):
                     if stamp is not None:
                         self._max_ts = max(self._max_ts, int(stamp))
-            if packet.size and packet.is_corrupt:
-                problems.append("a packet is corrupt (file cut off or damaged)")
+                if packet.is_corrupt:
+                    self._note(problems, "a packet is corrupt (file cut off or damaged)")
             try:
                 frames = packet.decode()
             except av.error.FFmpegError as exc:
-                problems.append(f"decoding failed: {exc.strerror or exc}")
+                self._note(problems, f"decoding failed: {exc.strerror or exc}")
+                failures_in_a_row += 1
+                if failures_in_a_row >= _MAX_FAILURES_IN_A_ROW:
+                    self._note(problems, f"gave up after {failures_in_a_row} undecodable "
+                                         "packets in a row")
+                    return
                 continue  # the decoder resynchronises at the next keyframe
+            failures_in_a_row = 0
             self.frames_decoded += len(frames)
             yield from frames
 
@@ -749,10 +766,10 @@ class FrameReader(Iterator[Frame]):
 
         max_ts = None if self._max_ts == -(1 << 62) else self._max_ts
         if not reached_stop and _ended_early(max_ts, index_end, duration_end):
-            problems.append("packets end before the container's index or duration does "
-                            "(file cut off)")
+            self._note(problems, "packets end before the container's index or duration "
+                                 "does (file cut off)")
         if not reached_stop and self.info.truncated and not problems:
-            problems.append("the container index points past the end of the file")
+            self._note(problems, "the container index points past the end of the file")
         if problems:
             self._report(problems)
 
@@ -796,17 +813,18 @@ class FrameReader(Iterator[Frame]):
         return image
 
     def _report(self, problems: list[str]) -> None:
-        unique = list(dict.fromkeys(problems))
+        unique = problems
         if self.last_good is None:
             where = "no frame in the requested range decoded"
         else:
             where = (f"last good frame index {self.last_good.index} "
                      f"at {self.last_good.pts:.6f} s")
-        expected = ""
+        declared = []
         if self.info.frame_count:
-            expected = f"; the container lists {self.info.frame_count} frames"
+            declared.append(f"{self.info.frame_count} frames")
         if self.info.duration:
-            expected += f"{'' if expected else '; the container says'} over {self.info.duration:.6f} s"
+            declared.append(f"{self.info.duration:.6f} s")
+        expected = f"; the container declares {' over '.join(declared)}" if declared else ""
         reason = f"video truncated or corrupt: {'; '.join(unique)}; {where}{expected}"
         error = VideoTruncatedError(self.path, reason, last_good=self.last_good)
         if self.strict:
@@ -879,9 +897,12 @@ def read_frames(path: PathLike, *, start: float | None = None, stop: float | Non
 
 # ------------------------------------------------------------------------------------ writing
 def _as_fraction(name: str, value, *, positive: bool = True) -> Fraction:
-    if isinstance(value, bool) or not isinstance(value, (int, float, Fraction)):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a number or Fraction, got {type(value).__name__}")
-    if isinstance(value, float):
+    if isinstance(value, numbers.Integral):
+        value = int(value)
+    elif not isinstance(value, Fraction):
+        value = float(value)
         if not math.isfinite(value):
             raise ValueError(f"{name} must be finite, got {value}")
         value = Fraction(value).limit_denominator(1_000_000)
