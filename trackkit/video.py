@@ -742,9 +742,10 @@ class FrameReader(Iterator[Frame]):
         reached_stop = False
         for frame in decoded:
             if frame.pts is None:
-                after = "" if self.last_good is None else f" after frame index {self.last_good.index}"
+                last = None if self.last_good is None else self.last_good.index
+                after = "" if last is None else f" after frame index {last}"
                 raise VideoError(self.path, f"a decoded frame{after} has no timestamp",
-                                 frame_index=None if self.last_good is None else self.last_good.index + 1)
+                                 frame_index=None if last is None else last + 1)
             ticks = int(frame.pts)
             seconds = (ticks - origin) * tb
             if previous is None and seconds < start - half_tick:
@@ -790,7 +791,8 @@ class FrameReader(Iterator[Frame]):
             if first is None:
                 return iter(())
             # Landing after `start` (possible with B-frames or sparse indexes): back off further.
-            if first.pts is None or first.pts <= target + 0.5 or seek_to <= origin or retreat > (1 << 40):
+            landed_before = first.pts is None or first.pts <= target + 0.5
+            if landed_before or seek_to <= origin or retreat > (1 << 40):
                 return _chain(first, decoded)
             retreat = max(2 * retreat, one_second)
 
@@ -966,7 +968,10 @@ class VideoWriter:
     -----
     yuv420p needs even sizes: an odd-sized image raises ``ValueError`` unless `max_width`
     rescales it. Pass ``pts`` to :meth:`write` for every frame or for none: with none, frame
-    ``i`` gets ``start_time + i / fps``.
+    ``i`` gets ``start_time + i / fps``. Use it as a context manager (or call :meth:`close` /
+    :meth:`abort`): a writer dropped without either leaves its hidden ``.name.*.tmp.mp4``
+    behind. In MP4 the start offset is stored exactly (the movie timescale is raised from
+    FFmpeg's 1 ms default to the track's).
 
     Examples
     --------
@@ -993,9 +998,12 @@ class VideoWriter:
                              f"got fps={self.fps}")
         if crf is not None and bitrate is not None:
             raise ValueError("give crf or bitrate, not both")
-        for name, value in (("crf", crf), ("bitrate", bitrate), ("gop", gop), ("max_width", max_width)):
-            if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < (0 if name == "crf" else 1)):
-                raise ValueError(f"{name} must be a positive int or None, got {value!r}")
+        for name, value in (("crf", crf), ("bitrate", bitrate), ("gop", gop),
+                            ("max_width", max_width)):
+            lowest = 0 if name == "crf" else 1
+            if value is not None and (isinstance(value, bool) or not isinstance(value, int)
+                                      or value < lowest):
+                raise ValueError(f"{name} must be an int >= {lowest} or None, got {value!r}")
         if max_width is not None and max_width < 2:
             raise ValueError(f"max_width must be >= 2 pixels, got {max_width}")
         self.crf = crf
