@@ -1,0 +1,1 @@
+"""Synthetic throw sessions with ground truth: the renderer behind ``trackkit sample``."""
