@@ -1,0 +1,140 @@
+"""Mesh and solver presets for the disc CFD cases.
+
+A preset fixes everything about a case except the disc and the angle of attack: the size of the
+flow box, the background cell size, the snappyHexMesh refinement levels around the disc and in
+its wake, the prism layers, the number of SIMPLE iterations and the convergence criterion.
+
+``smoke`` runs in a minute or two on one core (for tests: the numbers are rough), ``coarse``
+is the 0.6 M-cell set-up that reproduces the published tables at tens of minutes per angle on
+two cores, ``fine`` is the study's set-up (20D x 10D x 10D box, 7 levels to about 0.3 mm,
+15 prism layers, 6000 iterations; about 23 M cells, a cluster job).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+__all__ = ["Preset", "PRESETS", "get_preset"]
+
+
+@dataclass(frozen=True)
+class Preset:
+    """Everything about a CFD case except the disc and its angle of attack.
+
+    Lengths are in disc diameters D unless stated; levels are snappyHexMesh refinement levels
+    (a level-n cell is the background cell halved n times).
+
+    Attributes
+    ----------
+    name : str
+    upstream, downstream, half_width : float
+        Box extent from the disc centre: ``upstream`` D toward the inlet (-x), ``downstream``
+        D toward the outlet (+x), ``half_width`` D to each side (y) and up/down (z).
+    cells_per_diameter : float
+        Background (blockMesh) cells per D.
+    surface_level : int
+        Refinement level of the cells that touch the disc.
+    feature_level : int
+        Refinement level along the disc's feature edges (rim corners).
+    near_level, wake_level : int
+        Levels in a box around the disc and in a box that runs ``wake_length`` D downstream.
+    wake_length : float
+        D behind the disc centre.
+    layers : int
+        Prism layers on the disc (0: none, wall functions on the snapped cells).
+    iterations : int
+        SIMPLE iterations (the solver stops earlier when the residual controls are met).
+    write_interval : int
+        Iterations between field writes (what a resumed run restarts from).
+    window : int
+        Last iterations over which the coefficients are averaged and their spread measured.
+    tolerance : dict
+        Largest spread (max - min over ``window``) of ``Cl``, ``Cd``, ``Cm`` for "converged".
+    max_residual : float
+        Largest final initial residual of any field for "converged".
+    speed : float
+        Free-stream speed, m/s (the study: 26.9).
+    nu : float
+        Kinematic viscosity, m^2/s (Re = speed D / nu; 3.78e5 for the study's discs).
+    turbulence_intensity, viscosity_ratio : float
+        Inlet k = 1.5 (I U)^2 and omega = k / (ratio nu).
+    """
+
+    name: str
+    upstream: float
+    downstream: float
+    half_width: float
+    cells_per_diameter: float
+    surface_level: int
+    feature_level: int
+    near_level: int
+    wake_level: int
+    wake_length: float
+    layers: int
+    iterations: int
+    write_interval: int
+    window: int
+    tolerance: dict = field(default_factory=lambda: {"Cl": 0.01, "Cd": 0.004, "Cm": 0.004})
+    max_residual: float = 1e-2
+    speed: float = 26.9
+    nu: float = 1.5e-5
+    turbulence_intensity: float = 0.01
+    viscosity_ratio: float = 10.0
+
+    def __post_init__(self) -> None:
+        for key in ("upstream", "downstream", "half_width", "cells_per_diameter", "wake_length",
+                    "speed", "nu", "turbulence_intensity", "viscosity_ratio", "max_residual"):
+            value = getattr(self, key)
+            if not isinstance(value, (int, float)) or not value > 0:
+                raise ValueError(f"preset {self.name!r}: {key} must be a positive number, got {value!r}")
+        for key in ("surface_level", "feature_level", "near_level", "wake_level", "layers"):
+            value = getattr(self, key)
+            if not isinstance(value, int) or value < 0:
+                raise ValueError(f"preset {self.name!r}: {key} must be a non-negative integer, got {value!r}")
+        for key in ("iterations", "write_interval", "window"):
+            value = getattr(self, key)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"preset {self.name!r}: {key} must be a positive integer, got {value!r}")
+        if self.window > self.iterations:
+            raise ValueError(f"preset {self.name!r}: window ({self.window}) exceeds iterations "
+                             f"({self.iterations})")
+        if set(self.tolerance) != {"Cl", "Cd", "Cm"}:
+            raise ValueError(f"preset {self.name!r}: tolerance needs exactly the keys Cl, Cd, Cm")
+
+    def with_(self, **changes) -> "Preset":
+        """A copy with some fields changed (validated like a new preset)."""
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """Plain mapping of every field (for the case manifest)."""
+        return {k: (dict(v) if isinstance(v, dict) else v) for k, v in self.__dict__.items()}
+
+
+PRESETS: dict[str, Preset] = {
+    # ~15-30 k cells: the chain end to end in a minute or two. The surface cells (D/32, 6.6 mm)
+    # are too coarse for a real 1.5-2 mm flight plate; use it to test, not to measure.
+    "smoke": Preset(name="smoke", upstream=2.0, downstream=5.0, half_width=2.0,
+                    cells_per_diameter=2.0, surface_level=4, feature_level=4, near_level=3,
+                    wake_level=2, wake_length=2.0, layers=0, iterations=150, write_interval=150,
+                    window=30, tolerance={"Cl": 0.1, "Cd": 0.05, "Cm": 0.05}, max_residual=0.5),
+    # ~0.6 M cells: level 7 (0.82 mm) on the surface from a D/2 background, so the thin flight
+    # plate survives snapping; wall functions, no layers.
+    "coarse": Preset(name="coarse", upstream=5.0, downstream=15.0, half_width=5.0,
+                     cells_per_diameter=2.0, surface_level=7, feature_level=7, near_level=5,
+                     wake_level=4, wake_length=3.0, layers=0, iterations=1000, write_interval=250,
+                     window=200),
+    # The study: 0.3 mm surface cells (level 7 from a D/5.5 background), 15 prism layers.
+    "fine": Preset(name="fine", upstream=5.0, downstream=15.0, half_width=5.0,
+                   cells_per_diameter=5.5, surface_level=7, feature_level=7, near_level=5,
+                   wake_level=4, wake_length=4.0, layers=15, iterations=6000, write_interval=500,
+                   window=1000, tolerance={"Cl": 0.005, "Cd": 0.002, "Cm": 0.002}),
+}
+
+
+def get_preset(preset: str | Preset) -> Preset:
+    """The preset named ``preset`` (``smoke``, ``coarse``, ``fine``) or ``preset`` itself."""
+    if isinstance(preset, Preset):
+        return preset
+    if not isinstance(preset, str) or preset not in PRESETS:
+        raise ValueError(f"preset: expected one of {', '.join(PRESETS)}, got {preset!r}")
+    return PRESETS[preset]
