@@ -135,7 +135,10 @@ def _sweep_dirs(args) -> list[tuple[Path, Path]]:
 def cli_main(argv: list[str]) -> int:
     """Run ``trackkit aero`` with ``argv`` (the words after ``aero``); return the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, or a usage error already reported in one line
+        return int(exc.code or 0)
     if args.verbose and not logging.getLogger().handlers:
         logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
                             format="%(levelname)s %(name)s: %(message)s")

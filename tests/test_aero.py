@@ -1,0 +1,277 @@
+"""trackkit.aero without OpenFOAM: case files, parsing, convergence, collection, Dask, CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+import yaml
+
+from simcore import load_disc
+from trackkit import aero
+from trackkit.aero.results import STATUS_FILE
+
+
+def ellipsoid_stl(path: Path, *, inward: bool = True, tilt_deg: float = 0.0,
+                  offset=(0.0, 0.0, 0.0)) -> Path:
+    """A watertight flattened ellipsoid of diameter 0.211 m, 24 mm thick."""
+    mesh = trimesh.creation.icosphere(subdivisions=3)
+    mesh.apply_scale([0.1055, 0.1055, 0.012])
+    if tilt_deg:
+        mesh.apply_transform(trimesh.transformations.rotation_matrix(math.radians(tilt_deg), [1, 0, 0]))
+    mesh.apply_translation(offset)
+    if inward:
+        mesh.invert()  # like the reference STLs
+    mesh.export(path)
+    return path
+
+
+def read_stl_vertices(path: Path) -> np.ndarray:
+    return np.asarray(trimesh.load_mesh(path).vertices)
+
+
+def test_prepare_disc_orients_centres_and_aligns(tmp_path):
+    stl = ellipsoid_stl(tmp_path / "d.stl", tilt_deg=20.0, offset=(0.3, -0.1, 0.05))
+    disc = aero.prepare_disc(stl)
+    assert disc.mesh.volume > 0
+    np.testing.assert_allclose(disc.mesh.center_mass, 0.0, atol=1e-9)
+    extent = disc.mesh.bounds[1] - disc.mesh.bounds[0]
+    assert extent[2] == pytest.approx(0.024, rel=0.02)  # symmetry axis now along z
+    assert disc.inertia.diameter == pytest.approx(0.211, rel=0.01)
+
+
+def test_prepare_disc_rejects_open_mesh(tmp_path):
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    mesh.apply_scale([0.1, 0.1, 0.01])
+    mesh.update_faces(np.arange(len(mesh.faces) - 3))
+    path = tmp_path / "open.stl"
+    mesh.export(path)
+    with pytest.raises(ValueError, match=r"open\.stl.*not watertight"):
+        aero.prepare_disc(path)
+
+
+def test_prepare_disc_rejects_millimetres(tmp_path):
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    mesh.apply_scale([105.5, 105.5, 12.0])
+    path = tmp_path / "mm.stl"
+    mesh.export(path)
+    with pytest.raises(ValueError, match="metres"):
+        aero.prepare_disc(path)
+
+
+def test_case_rotation_raises_leading_edge_and_reference_values(tmp_path):
+    stl = ellipsoid_stl(tmp_path / "d.stl")
+    sweep = aero.write_case(stl, tmp_path / "sweep", preset="smoke", alphas=[10, -10])
+    assert sweep.alphas == (-10.0, 10.0)
+    for alpha, sign in ((10, 1), (-10, -1)):
+        case = sweep.case_dir(alpha)
+        v = read_stl_vertices(case / "constant" / "triSurface" / "disc.stl")
+        leading = v[np.argmin(v[:, 0])]  # most upstream point; flow runs along +x
+        assert np.sign(leading[2]) == sign
+        assert leading[2] == pytest.approx(sign * 0.1055 * math.sin(math.radians(10)), rel=0.05)
+        control = (case / "system" / "controlDict").read_text()
+        D = sweep.diameter
+        assert float(re.search(r"lRef\s+([^;]+);", control).group(1)) == pytest.approx(D, rel=1e-6)
+        assert float(re.search(r"Aref\s+([^;]+);", control).group(1)) == pytest.approx(math.pi * D**2 / 4, rel=1e-6)
+        assert re.search(r"pitchAxis\s+\(0 1 0\)", control)
+        assert re.search(r"liftDir\s+\(0 0 1\)", control)
+        assert re.search(r"dragDir\s+\(1 0 0\)", control)
+        assert re.search(r"CofR\s+\(0 0 0\)", control)
+    manifest = json.loads((sweep.root / "aero.json").read_text())
+    assert manifest["preset"]["name"] == "smoke"
+    assert aero.load_sweep(sweep.root) == sweep
+
+
+def test_case_folder_refuses_another_preset_and_extends_angles(tmp_path):
+    stl = ellipsoid_stl(tmp_path / "d.stl")
+    aero.write_case(stl, tmp_path / "s", preset="smoke", alphas=[0])
+    extended = aero.write_case(stl, tmp_path / "s", preset="smoke", alphas=[5])
+    assert extended.alphas == (0.0, 5.0)
+    with pytest.raises(ValueError, match="preset 'smoke'"):
+        aero.write_case(stl, tmp_path / "s", preset="coarse", alphas=[0])
+    with pytest.raises(ValueError, match="-90..90"):
+        aero.write_case(stl, tmp_path / "t", preset="smoke", alphas=[95])
+
+
+def test_background_mesh_matches_preset(tmp_path):
+    stl = ellipsoid_stl(tmp_path / "d.stl")
+    sweep = aero.write_case(stl, tmp_path / "s", preset="coarse", alphas=[0])
+    text = (sweep.case_dir(0) / "system" / "blockMeshDict").read_text()
+    counts = [int(c) for c in re.search(r"\((\d+) (\d+) (\d+)\) simpleGrading", text).groups()]
+    assert counts == [40, 20, 20]  # 20D x 10D x 10D at D/2
+    snappy = (sweep.case_dir(0) / "system" / "snappyHexMeshDict").read_text()
+    assert re.search(r"disc \{ level \(7 7\)", snappy)
+
+
+# ----------------------------------------------------------------------------------------
+# Synthetic solver output
+
+HEADER = ("# Force coefficients\n#\n# Time          \tCd              \tCs              \tCl              "
+          "\tCmRoll          \tCmPitch         \tCmYaw           \tCd(f)\tCd(r)\tCs(f)\tCs(r)\tCl(f)\tCl(r)\n")
+
+
+def write_history(case: Path, start: int, iterations, cl, cd, cm, *, truncate_last=False):
+    folder = case / "postProcessing" / "forceCoeffs" / str(start)
+    folder.mkdir(parents=True, exist_ok=True)
+    lines = [HEADER]
+    for it, l, d, m in zip(iterations, cl, cd, cm):
+        lines.append(f"{it}\t{d:.8e}\t0\t{l:.8e}\t0\t{m:.8e}\t0\t0\t0\t0\t0\t0\t0\n")
+    if truncate_last:
+        lines[-1] = lines[-1][:20]
+    (folder / "coefficient.dat").write_text("".join(lines))
+
+
+def write_log(case: Path, residual: float = 1e-5, finished: bool = True):
+    text = (f"Time = 1\n\nsmoothSolver:  Solving for Ux, Initial residual = {residual}, Final residual = 1e-9, No Iterations 2\n"
+            f"GAMG:  Solving for p, Initial residual = {residual * 3}, Final residual = 1e-9, No Iterations 2\n")
+    (case / "log.simpleFoam").write_text(text + ("\nEnd\n" if finished else ""))
+
+
+def fake_sweep(tmp_path: Path, alphas=(0.0, 10.0), preset="smoke") -> aero.SweepCase:
+    return aero.write_case(ellipsoid_stl(tmp_path / "disc.stl"), tmp_path / "sweep",
+                           preset=preset, alphas=alphas)
+
+
+def converge(case: Path, cl: float, cd: float, cm: float, n: int = 150, rng=None, noise=1e-4):
+    rng = rng or np.random.default_rng(0)
+    it = np.arange(1, n + 1)
+    decay = np.exp(-it / 20.0)
+    write_history(case, 0, it, cl * (1 - decay) + noise * rng.standard_normal(n),
+                  cd * (1 + decay), cm * (1 - decay))
+    write_log(case)
+
+
+def test_read_coefficients_joins_restarts_and_drops_torn_lines(tmp_path):
+    case = tmp_path / "c"
+    write_history(case, 0, [1, 2, 3, 4], [0.1, 0.2, 0.3, 0.4], [1, 1, 1, 1], [0, 0, 0, 0], truncate_last=True)
+    write_history(case, 3, [4, 5], [0.45, 0.5], [1, 1], [0.01, 0.02])
+    h = aero.read_coefficients(case)
+    assert h["iteration"].tolist() == [1, 2, 3, 4, 5]
+    np.testing.assert_allclose(h["Cl"], [0.1, 0.2, 0.3, 0.45, 0.5])
+    np.testing.assert_allclose(h["Cm"].iloc[-1], 0.02)
+
+
+def test_read_coefficients_rejects_foreign_file(tmp_path):
+    folder = tmp_path / "c" / "postProcessing" / "forceCoeffs" / "0"
+    folder.mkdir(parents=True)
+    (folder / "coefficient.dat").write_text("1 2 3\n")
+    with pytest.raises(ValueError, match="column header"):
+        aero.read_coefficients(tmp_path / "c")
+
+
+def test_analyse_statuses(tmp_path):
+    sweep = fake_sweep(tmp_path, alphas=(0.0, 5.0, 10.0, 15.0, 20.0))
+    preset = sweep.preset
+    converge(sweep.case_dir(0), 0.1, 0.04, -0.02)
+    # oscillating beyond the tolerance over the window
+    it = np.arange(1, 151)
+    write_history(sweep.case_dir(5), 0, it, 0.3 + 0.2 * np.sin(it), 0.06 + 0 * it, 0.01 + 0 * it)
+    write_log(sweep.case_dir(5))
+    write_history(sweep.case_dir(10), 0, it, np.where(it > 90, np.inf, 0.5), 0.1 + 0 * it, 0 * it)
+    (sweep.case_dir(15) / STATUS_FILE).write_text(json.dumps(
+        {"state": "failed", "message": "snappyHexMesh failed (exit 1): FOAM FATAL ERROR"}))
+    got = {a: aero.analyse_case(sweep.case_dir(a), preset) for a in sweep.alphas}
+    assert got[0].status == "converged" and got[0].Cl == pytest.approx(0.1, abs=1e-3)
+    assert got[5].status == "unconverged" and "Cl spread" in got[5].message
+    assert got[10].status == "diverged" and "iteration 91" in got[10].message
+    assert got[15].status == "failed" and "snappyHexMesh" in got[15].message
+    assert got[20].status == "pending"
+    results = aero.sweep_results(sweep)
+    aero.write_report(sweep.root, results)
+    report = (sweep.root / "report.csv").read_text()
+    assert report.count("\n") == 6 and "diverged" in report
+
+
+def test_residuals_limit_convergence(tmp_path):
+    sweep = fake_sweep(tmp_path, alphas=(0.0,))
+    converge(sweep.case_dir(0), 0.1, 0.04, -0.02)
+    write_log(sweep.case_dir(0), residual=0.9)
+    r = aero.analyse_case(sweep.case_dir(0), sweep.preset)
+    assert r.status == "unconverged" and "residual of p" in r.message
+    assert r.residuals == {"Ux": 0.9, "p": pytest.approx(2.7)}
+
+
+def test_merge_table_fills_outside_cfd_range():
+    ref = load_disc("cd1")
+    a, cl, cd, cm = aero.merge_table([-10, 0, 10, 30], [-0.2, 0.1, 0.5, 1.8], [0.08, 0.04, 0.13, 0.8],
+                                     [-0.09, -0.02, 0.04, 0.17], ref)
+    assert a[0] == -90 and a[-1] == 90 and np.all(np.diff(a) > 0)
+    inside = (a >= -10) & (a <= 30)
+    assert a[inside].tolist() == [-10, 0, 10, 30]
+    outside = ~inside
+    np.testing.assert_allclose(cl[outside], np.interp(a[outside], ref.alpha, ref.Cl))
+    with pytest.raises(ValueError, match="cover only -10..30.*fill"):
+        aero.merge_table([-10, 30], [0, 1], [0.1, 0.8], [0, 0.1], None)
+
+
+def test_collect_keeps_converged_angles_and_records_sources(tmp_path):
+    sweep = fake_sweep(tmp_path, alphas=(0.0, 10.0, 20.0))
+    converge(sweep.case_dir(0), 0.11, 0.042, -0.018)
+    converge(sweep.case_dir(20), 1.1, 0.36, 0.11)
+    it = np.arange(1, 50)
+    write_history(sweep.case_dir(10), 0, it, np.where(it > 40, np.nan, 0.5), 0.1 + 0 * it, 0 * it)
+    out = tmp_path / "disc.yaml"
+    done = aero.collect(sweep, out, fill="dd2", mass=0.17)
+    assert done.cfd_alpha == (0.0, 20.0)
+    assert [r.alpha for r in done.skipped] == [10.0] and done.skipped[0].status == "diverged"
+    data = yaml.safe_load(out.read_text())
+    assert data["cfd_alpha"] == [0.0, 20.0] and data["fill_source"] == "library:dd2"
+    disc = load_disc(out)
+    assert disc.mass == 0.17
+    assert disc.coefficients(np.radians([0.0, 20.0]))[0] == pytest.approx([0.11, 1.1], rel=5e-3)
+    # between CFD angles the table interpolates the CFD values, not the reference
+    assert disc.coefficients(np.radians([10.0]))[0][0] == pytest.approx(0.605, abs=2e-3)
+    assert disc.J_z == pytest.approx(aero.prepare_disc(tmp_path / "disc.stl").inertia.J_z, rel=1e-3)
+
+
+def test_collect_without_any_converged_angle_names_each(tmp_path):
+    sweep = fake_sweep(tmp_path, alphas=(0.0, 10.0))
+    with pytest.raises(ValueError, match=r"no converged angle.*0: pending.*10: pending"):
+        aero.collect(sweep, tmp_path / "x.yaml", fill="dd2")
+
+
+def test_run_without_openfoam_fails_per_angle(tmp_path, monkeypatch):
+    sweep = fake_sweep(tmp_path, alphas=(0.0, 10.0))
+    converge(sweep.case_dir(10), 0.5, 0.13, 0.03)  # already converged: never run again
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    results = aero.run_sweeps(sweep, settings=aero.RunSettings(poll=0.1))[sweep.root]
+    assert [r.status for r in results] == ["failed", "converged"]
+    assert "OpenFOAM not found" in results[0].message and "apt-get install" in results[0].message
+    assert "failed" in (sweep.root / "report.md").read_text()
+
+
+def test_run_through_dask_local_cluster(tmp_path, monkeypatch):
+    pytest.importorskip("distributed")
+    sweep = fake_sweep(tmp_path, alphas=(0.0, 5.0, 10.0))
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    results = aero.run_sweeps(sweep, workers=2)[sweep.root]
+    assert [r.alpha for r in results] == [0.0, 5.0, 10.0]
+    assert all(r.status == "failed" and "OpenFOAM not found" in r.message for r in results)
+
+
+def test_cli_case_status_and_bad_input(tmp_path, capsys):
+    stl = ellipsoid_stl(tmp_path / "d.stl")
+    assert aero.cli_main(["case", str(stl), "--out", str(tmp_path / "s"), "--preset", "smoke",
+                          "--alphas=-10:10:10"]) == 0
+    assert sorted(p.name for p in (tmp_path / "s").glob("alpha*")) == ["alpha+000.0", "alpha+010.0", "alpha-010.0"]
+    assert aero.cli_main(["status", str(tmp_path / "s")]) == 1
+    assert "pending" in capsys.readouterr().out
+    assert aero.cli_main(["collect", str(tmp_path / "s"), "--out", str(tmp_path / "x.yaml")]) == 2
+    assert "no converged angle" in capsys.readouterr().err
+    assert aero.cli_main(["case", str(tmp_path / "missing.stl"), "--out", str(tmp_path / "t")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    assert aero.cli_main(["case", str(stl), "--out", str(tmp_path / "t"), "--alphas", "a,b"]) == 2
+    assert "expected angles like" in capsys.readouterr().err
+
+
+def test_presets_validate():
+    assert set(aero.PRESETS) == {"smoke", "coarse", "fine"}
+    with pytest.raises(ValueError, match="window"):
+        aero.PRESETS["smoke"].with_(window=10_000)
+    with pytest.raises(ValueError, match="preset"):
+        aero.get_preset("medium")
