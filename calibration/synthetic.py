@@ -68,8 +68,17 @@ def normalized_grid(camera: Camera) -> np.ndarray:
         u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
         pixels = np.stack([u.ravel(), v.ravel()], axis=1)
         grid = camera.normalized(pixels).reshape(h, w, 2).astype(np.float64)
-        if len(_GRID_CACHE) > 4:
+        if len(_GRID_CACHE) > 8:
             _GRID_CACHE.clear()
+        _GRID_CACHE[key] = grid
+    return grid
+
+
+def _grid32(camera: Camera) -> np.ndarray:
+    key = ("float32", camera.size, camera.K.tobytes(), camera.dist.tobytes(), camera.fisheye)
+    grid = _GRID_CACHE.get(key)
+    if grid is None:
+        grid = np.ascontiguousarray(normalized_grid(camera), dtype=np.float32)
         _GRID_CACHE[key] = grid
     return grid
 
@@ -95,31 +104,18 @@ def _sample_plane(
     plane_to_camera : (3, 3) H with ``x_cam ~ H @ [X, Y, 1]`` for plane coordinates (X, Y)
     plane_to_texture : (3, 3) affine map plane (X, Y) -> level-0 texture pixel coordinates
     """
-    grid = normalized_grid(camera)
-    h, w = grid.shape[:2]
+    grid = _grid32(camera)
     inverse = np.linalg.inv(plane_to_camera)
-    xn, yn = grid[..., 0], grid[..., 1]
-    X = inverse[0, 0] * xn + inverse[0, 1] * yn + inverse[0, 2]
-    Y = inverse[1, 0] * xn + inverse[1, 1] * yn + inverse[1, 2]
-    W = inverse[2, 0] * xn + inverse[2, 1] * yn + inverse[2, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        X = X / W
-        Y = Y / W
-    # the ray meets the plane in front of the camera only where the intersection depth is positive
-    z = plane_to_camera[2, 0] * X + plane_to_camera[2, 1] * Y + plane_to_camera[2, 2]
-    behind = ~(z > 0)
-    tu = plane_to_texture[0, 0] * X + plane_to_texture[0, 1] * Y + plane_to_texture[0, 2]
-    tv = plane_to_texture[1, 0] * X + plane_to_texture[1, 1] * Y + plane_to_texture[1, 2]
-    level = _mip_level(tu, tv, behind, levels)
-    factor = 2.0**level
+    # x_cam = (xn, yn, 1) / W on the plane, so the ray meets it in front of the camera iff W > 0
+    W = inverse[2, 0] * grid[..., 0] + inverse[2, 1] * grid[..., 1] + np.float32(inverse[2, 2])
+    behind = ~(W > 0)
+    maps = cv2.perspectiveTransform(grid, plane_to_texture @ inverse)
+    level = _mip_level(maps[..., 0], maps[..., 1], behind, levels)
     # pyrDown centres pixel i of a level on pixel 2 i of the level below
-    map_u = (tu / factor).astype(np.float32)
-    map_v = (tv / factor).astype(np.float32)
-    map_u[behind | ~np.isfinite(map_u)] = -1e6
-    map_v[behind | ~np.isfinite(map_v)] = -1e6
-    return cv2.remap(
-        levels[level], map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=border_value
-    )
+    if level:
+        maps *= np.float32(0.5**level)
+    maps[behind | ~np.isfinite(maps).all(axis=2)] = -1e6
+    return cv2.remap(levels[level], maps, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=border_value)
 
 
 def _mip_level(tu: np.ndarray, tv: np.ndarray, behind: np.ndarray, levels: list[np.ndarray]) -> int:
@@ -146,7 +142,11 @@ def _degrade(image: np.ndarray, rng: np.random.Generator, noise: float, blur: fl
     if blur > 0:
         out = cv2.GaussianBlur(out, (0, 0), blur)
     if noise > 0:
-        out = out + rng.normal(0.0, noise, size=out.shape).astype(np.float32)
+        # OpenCV's generator (seeded from rng, so runs repeat) is ~10x faster than numpy's here
+        cv2.setRNGSeed(int(rng.integers(0, 2**31 - 1)))
+        grain = np.empty_like(out)
+        cv2.randn(grain, 0.0, float(noise))
+        out += grain
     return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
 

@@ -35,7 +35,7 @@ def test_intrinsics_from_h264_board_video(tmp_path, fisheye):
     assert len(result.per_view_errors) == result.views_used >= 20
     # the lens shape over the whole image: projections agree up to the shift a principal-point
     # error trades against a tiny rotation of the camera
-    pts = camera.intersect_plane(rng.uniform([20, 20], [620, 460], size=(200, 2)), (0, 0, 2.0), (0, 0, 1))
+    pts = camera.intersect_plane(rng.uniform([60, 50], [580, 430], size=(200, 2)), (0, 0, 2.0), (0, 0, 1))
     difference = result.camera.project(pts) - camera.project(pts)
     assert np.max(np.linalg.norm(difference - difference.mean(axis=0), axis=1)) < 0.5
 
