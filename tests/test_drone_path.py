@@ -1,0 +1,241 @@
+"""trackkit.drone_path against synthetic drone clips whose disc path is known.
+
+The clip: a textured ground with cones seen by a slowly drifting, yawing drone 100 m up (the
+ground is a plane, so every frame is an exact homography warp of one orthographic ground image),
+a simulated throw drawn as a small coloured disc with its shadow, a moving "thrower" blob at the
+release point as a distractor, and the disc resting on the grass after landing.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from calibration.camera import Camera
+from calibration.drone import DroneGroundMap
+from calibration.synthetic import drifting_drone_cameras, grass_texture
+from simcore import ReleaseParameters, Wind, load_disc, simulate
+from trackkit.drone_path import (DroneTrackSettings, detect_blobs, release_from_track, residual_score,
+                                 track_drone_path)
+
+W, H = 1280, 720
+FOCAL = 1430.0  # ~7 cm per pixel on the ground from 100 m: the disc is ~3 px wide
+FPS = 30.0
+EXTENT = (-25.0, -45.0, 130.0)  # x_min, y_min, size of the ground texture, m
+TEXTURE_MPP = 0.05
+
+
+def _ground_to_pixel(camera: Camera) -> np.ndarray:
+    """Homography field (x, y, 1) on z = 0 -> pixel (no distortion)."""
+    R, t = camera.R, camera.tvec
+    return camera.K @ np.column_stack([R[:, 0], R[:, 1], t])
+
+
+def _blend_circle(image: np.ndarray, centre, radius: float, colour, *, darken: float = 0.45) -> None:
+    """Anti-aliased filled circle (pixels) blended into a uint8 image in place; ``colour=None`` darkens (a shadow)."""
+    reach = int(math.ceil(radius + 2))
+    x0, y0 = int(centre[0]) - reach, int(centre[1]) - reach
+    x1, y1 = x0 + 2 * reach + 2, y0 + 2 * reach + 2
+    if x1 <= 0 or y1 <= 0 or x0 >= image.shape[1] or y0 >= image.shape[0]:
+        return
+    cx0, cy0, cx1, cy1 = max(x0, 0), max(y0, 0), min(x1, image.shape[1]), min(y1, image.shape[0])
+    yy, xx = np.mgrid[cy0:cy1, cx0:cx1]
+    # coverage of each pixel by the circle, 4x4 supersampled
+    offsets = (np.arange(4) + 0.5) / 4 - 0.5
+    cover = np.zeros(yy.shape, np.float32)
+    for dy in offsets:
+        for dx in offsets:
+            cover += ((xx + dx - centre[0]) ** 2 + (yy + dy - centre[1]) ** 2 <= radius**2)
+    alpha = (cover / 16.0)[..., None]
+    patch = image[cy0:cy1, cx0:cx1].astype(np.float32)
+    if colour is None:
+        blended = patch * (1 - darken * alpha)
+    else:
+        blended = patch * (1 - alpha) + np.array(colour, np.float32) * alpha
+    image[cy0:cy1, cx0:cx1] = np.clip(np.round(blended), 0, 255).astype(image.dtype)
+
+
+def make_clip(seed: int = 0, *, frames: int = 150, release_time: float = 0.71, disc_colour=(40, 70, 235),
+              hide: tuple[int, int] | None = None, speed: float = 21.0, yaw_deg: float = 4.0):
+    """Render a drone clip of a throw.
+
+    Returns
+    -------
+    images : list of (H, W, 3) uint8 BGR
+    pts : (F,) s
+    cameras : list of Camera (one per frame)
+    truth : simcore.Trajectory (s since release)
+    release_time : float, s on the clip's clock
+    """
+    rng = np.random.default_rng(seed)
+    x_min, y_min, size = EXTENT
+    n = int(round(size / TEXTURE_MPP))
+    texture = grass_texture(n, rng)
+    tex_to_field = np.array([[TEXTURE_MPP, 0, x_min + 0.5 * TEXTURE_MPP],
+                             [0, -TEXTURE_MPP, y_min + size - 0.5 * TEXTURE_MPP], [0, 0, 1]])
+    for cx, cy in ((0.0, 12.0), (70.0, 18.0), (70.0, -18.0), (5.0, -14.0), (40.0, 22.0)):
+        u, v = np.linalg.solve(tex_to_field, [cx, cy, 1.0])[:2]
+        cv2.circle(texture, (int(round(u * 16)), int(round(v * 16))), int(0.15 / TEXTURE_MPP * 16), (0, 110, 250), -1,
+                   cv2.LINE_AA, shift=4)
+    K = np.array([[FOCAL, 0, (W - 1) / 2], [0, FOCAL, (H - 1) / 2], [0, 0, 1]])
+    base = Camera.look_at("drone", "drone", (W, H), K, np.zeros(5), False, position=(38.0, 1.0, 100.0),
+                          target=(38.0, 1.0, 0.0), up=(0.0, 1.0, 0.0))
+    cameras = drifting_drone_cameras(base, frames, FPS, rng, drift_mps=0.3, yaw_dps=0.8, tilt_deg=0.3)
+    release = ReleaseParameters.from_degrees(speed=speed, spin=110, pitch=12, roll=15, nose=0, yaw=yaw_deg,
+                                             release_height=1.5)
+    truth = simulate(load_disc("dd2"), release, Wind.from_degrees(2.0, 10.0), output_dt=1 / 480)
+    sun = np.array([0.5, -0.4, 0.77])
+    sun /= np.linalg.norm(sun)
+    pts = np.arange(frames) / FPS
+    # the lens: a light blur of the ground texture (a real lens does not resolve 5 cm grass blades)
+    texture = cv2.GaussianBlur(texture, (0, 0), 0.8)
+    # sensor noise: a few fixed patterns cycled (7 is prime to the tracker's reference offsets)
+    noise = [np.round(rng.normal(0, 1.5, (H, W, 3))).astype(np.int16) for _ in range(7)]
+    images = []
+    for k, (camera, t) in enumerate(zip(cameras, pts)):
+        P = _ground_to_pixel(camera) @ tex_to_field
+        image = cv2.warpPerspective(texture, P, (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+        tau = t - release_time
+        # the thrower: a grey body and a swinging arm at the release point
+        arm = 0.8 * np.array([math.cos(6 * t), math.sin(6 * t)])
+        for point, radius, colour in (((-0.2, 0.1, 1.2), 0.35, (90, 90, 100)), ((arm[0], arm[1], 1.3), 0.15, (60, 80, 140))):
+            _blend_circle(image, camera.project(np.array([point]))[0], radius * FOCAL / 100, colour)
+        if tau < 0:
+            disc = np.array([arm[0], arm[1], 1.4])
+        elif tau <= truth.flight_time:
+            disc = truth.sample([tau]).position[0]
+        else:
+            disc = np.array([*truth.landing_point, 0.0])
+        visible = not (hide is not None and hide[0] <= k < hide[1])
+        # shadow: the disc projected along the sun onto the ground, darkening the grass
+        shadow = disc - sun * disc[2] / sun[2]
+        shadow[2] = 0.0
+        for point, colour in ((shadow, None), (disc, disc_colour)):
+            depth = camera.to_camera(point[None])[0, 2]
+            if colour is not None and not visible:
+                continue
+            _blend_circle(image, camera.project(point[None])[0], 0.105 * FOCAL / depth, colour, darken=0.45)
+        images.append(np.clip(image.astype(np.int16) + noise[k % len(noise)], 0, 255).astype(np.uint8))
+    return images, pts, cameras, truth, release_time
+
+
+def ground_map_of(cameras) -> DroneGroundMap:
+    """The exact ground map of the rendered clip (what calibration's registration estimates)."""
+    P0 = _ground_to_pixel(cameras[0])
+    G = np.linalg.inv(P0)
+    stack = np.array([P0 @ np.linalg.inv(_ground_to_pixel(c)) for c in cameras])
+    stack /= stack[:, 2:3, 2:3]
+    return DroneGroundMap.from_registration(G / G[2, 2], stack, camera=cameras[0])
+
+
+@pytest.fixture(scope="module")
+def clip():
+    return make_clip(0)
+
+
+def _truth_at(truth, tau):
+    inside = np.clip(tau, 0.0, truth.flight_time)
+    return truth.sample(inside).position
+
+
+def test_residual_score_ignores_shadows_and_sees_colour():
+    rng = np.random.default_rng(1)
+    background = rng.uniform(40, 140, (20, 20, 3)).astype(np.float32)
+    shadow = background * 0.55
+    disc = np.broadcast_to(np.array([40, 70, 235], np.float32), background.shape)
+    assert residual_score(shadow, background).max() < 1.5
+    assert residual_score(disc, background).min() > 40
+    with pytest.raises(ValueError, match="shapes"):
+        residual_score(shadow[:, :10], background)
+
+
+def test_detect_blobs_subpixel_centre():
+    score = np.zeros((40, 40), np.float32)
+    cv2.circle(score, (int(17.3 * 16), int(21.6 * 16)), int(2.5 * 16), 100.0, -1, cv2.LINE_AA, shift=4)
+    score[5, 5] = 100.0  # a single hot pixel
+    blobs = detect_blobs(score, 20.0, origin=(100, 200), min_area=3)
+    assert len(blobs) == 1
+    np.testing.assert_allclose(blobs[0].centre, [117.3, 221.6], atol=0.15)
+
+
+def test_release_from_track_recovers_time_and_heading():
+    rng = np.random.default_rng(2)
+    t = 3.0 + np.arange(3, 20) / 30.0
+    tau = t - 3.0
+    heading = math.radians(-12.0)
+    v = 24.0 * (1 - 0.25 * tau)
+    xy = np.column_stack([np.cos(heading) * 24 * (tau - 0.125 * tau**2),
+                          np.sin(heading) * 24 * (tau - 0.125 * tau**2)]) + rng.normal(0, 0.02, (len(t), 2))
+    del v
+    rt, rt_unc, h, h_unc, speed = release_from_track(t, xy, np.zeros(2))
+    assert rt == pytest.approx(3.0, abs=0.004)
+    assert math.degrees(h) == pytest.approx(-12.0, abs=0.3)
+    assert speed == pytest.approx(24.0, rel=0.03)
+    assert 0 < rt_unc < 0.01 and 0 < h_unc < math.radians(1)
+    with pytest.raises(ValueError, match="at least 4"):
+        release_from_track(t[:3], xy[:3], np.zeros(2))
+
+
+def _check_path(path, truth, release_time, *, rms_max, landing_max, yaw_max_deg):
+    assert path.ok, path.message
+    assert path.landed
+    assert path.release_time == pytest.approx(release_time, abs=0.01)
+    tau = path.pts - release_time
+    true_xy = _truth_at(truth, tau)[:, :2]
+    error = np.linalg.norm(path.xy - true_xy, axis=1)
+    rms = float(np.sqrt(np.mean(error**2)))
+    landing = float(np.linalg.norm(path.landing_point - truth.landing_point))
+    true_heading = math.degrees(math.atan2(truth.velocity[0, 1], truth.velocity[0, 0]))
+    yaw_error = abs(math.degrees(path.heading) - true_heading)
+    assert rms < rms_max, f"path RMS {rms:.3f} m"
+    assert landing < landing_max, f"landing error {landing:.3f} m"
+    assert yaw_error < yaw_max_deg, f"heading error {yaw_error:.2f} deg"
+    return rms, landing, yaw_error
+
+
+def test_tracks_the_disc_to_landing_with_exact_map(clip):
+    images, pts, cameras, truth, release_time = clip
+    ground_map = ground_map_of(cameras)
+    path = track_drone_path((images, pts), ground_map, height=(truth.t, truth.position[:, 2]))
+    _check_path(path, truth, release_time, rms_max=0.15, landing_max=0.3, yaw_max_deg=0.7)
+    # it starts shortly after release and never jumps (frame to frame < max speed)
+    assert path.t[0] < 0.35
+    steps = np.linalg.norm(np.diff(path.xy, axis=0), axis=1) / np.diff(path.pts)
+    assert steps.max() < 30.0
+    # without the height the early path is off by the parallax; with_height repairs it
+    flat = track_drone_path((images, pts), ground_map)
+    repaired = flat.with_height(ground_map, (truth.t, truth.position[:, 2]))
+    np.testing.assert_allclose(repaired.xy, path.xy, atol=1e-6)
+    assert np.nanmax(np.abs(flat.heights - 1.5)) == 0.0
+
+
+def test_bridges_frames_where_the_disc_is_hidden():
+    images, pts, cameras, truth, release_time = make_clip(3, hide=(60, 66))
+    ground_map = ground_map_of(cameras)
+    path = track_drone_path((images, pts), ground_map, height=(truth.t, truth.position[:, 2]))
+    hidden = (path.frames >= 60) & (path.frames < 66)
+    assert hidden.sum() == 6 and not path.found[hidden].any()
+    _check_path(path, truth, release_time, rms_max=0.2, landing_max=0.3, yaw_max_deg=0.7)
+
+
+def test_no_disc_is_a_value_not_an_exception(clip):
+    images, pts, cameras, truth, release_time = clip
+    ground_map = ground_map_of(cameras)
+    before = pts < release_time - 0.1
+    path = track_drone_path(([im for im, b in zip(images, before) if b], pts[before]), ground_map)
+    assert path.status == "not found" and "no disc" in path.message and len(path) == 0
+    with pytest.raises(TypeError, match="video"):
+        track_drone_path(42, ground_map)
+    with pytest.raises(ValueError, match="reference_offsets"):
+        DroneTrackSettings(reference_offsets=())
+
+
+def test_unreadable_video_is_reported(tmp_path, clip):
+    _, _, cameras, _, _ = clip
+    bad = tmp_path / "drone.mp4"
+    bad.write_text("not a video")
+    path = track_drone_path(bad, ground_map_of(cameras))
+    assert path.status == "unreadable" and "drone.mp4" in path.message

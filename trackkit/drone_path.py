@@ -1,0 +1,856 @@
+"""The disc's flight path from the drone footage: detection, tracking, ground mapping, release time.
+
+The disc is a few pixels wide in a drone clip filmed ~100 m above the field, on textured grass,
+among the thrower, the cones and the disc's own shadow. :func:`track_drone_path` finds it and
+follows it from the first frames after release to landing, then maps every tracked pixel to the
+field with the calibration package's per-frame registration and ground homography
+(:class:`calibration.drone.DroneGroundMap`), correcting for parallax with the disc's height.
+
+Method
+------
+Detection (per frame ``k``, in a region of interest only)
+    The background is the same patch of ground in *earlier* frames ``k - d`` (``d`` in
+    :attr:`DroneTrackSettings.reference_offsets`), warped into frame ``k`` with the ground map's
+    frame-to-frame mapping (so a drifting, yawing drone is handled). The per-pixel score is the
+    colour residual ``|I - a B|`` with ``a = clip(I.B / B.B, a_min, 1)``: a *shadow* darkens the
+    grass by a factor ``a < 1`` and scores zero, a disc that is brighter or of another colour
+    scores high. The minimum over the references removes the "ghosts" of the disc at its earlier
+    positions. Past references only, so a disc that stops on the grass is still seen for a few
+    frames (which is how the landing is found).
+Acquisition
+    In a disc around the release point (outside the thrower's zone), small blobs are linked
+    into chains of consecutive frames with a plausible horizontal speed, moving away from the
+    release point; the first chain of three is the disc (the chain whose line passes closest to
+    the release point wins a tie).
+Tracking
+    A motion model (a least-squares polynomial of the last detections in time, per pixel
+    coordinate) predicts the next position; the detection must lie within a gate that grows
+    with every missed frame. Frames where the disc is faint or hidden are bridged by the model
+    (``found`` is False there and the position is interpolated); the track ends when the disc
+    stops (landing) or has not been seen for :attr:`DroneTrackSettings.max_missed` frames.
+Mapping and release time
+    Pixels map to the field at the disc's height ``h(t)`` (``height``: a constant, a function of
+    the time since release, or a simulated ``(t, z)`` profile); the release time on the drone's
+    clock is where a quadratic fit of the early track passes the release point, and its velocity
+    there gives the initial heading (the yaw). Mapping, release time and heading are redone
+    cheaply by :meth:`DronePath.with_height` (the pipeline iterates with the simulation).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections import deque
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import cv2
+import numpy as np
+import pandas as pd
+from scipy.optimize import minimize_scalar
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "DronePath",
+    "DroneTrackSettings",
+    "HeightProfile",
+    "detect_blobs",
+    "residual_score",
+    "release_from_track",
+    "track_drone_path",
+]
+
+#: ``height`` argument: None (the release height throughout), metres, ``f(tau) -> z`` with tau
+#: the seconds since release, or ``(t, z)`` arrays of a simulated path.
+HeightProfile = None | float | Callable[[np.ndarray], np.ndarray] | tuple[np.ndarray, np.ndarray]
+
+
+@dataclass(frozen=True)
+class DroneTrackSettings:
+    """Tuning of the drone tracker (defaults suit a 4K drone 60-120 m above the field).
+
+    Attributes
+    ----------
+    disc_diameter : float
+        m, sets the expected blob size.
+    reference_offsets : tuple of int
+        Earlier frames used as background for frame ``k`` (``k - d``); the disc must have moved
+        more than its diameter in ``min(d)`` frames.
+    shadow_factor_min : float
+        Smallest darkening factor treated as shadow (``a_min`` of the score).
+    threshold_sigma : float
+        Detection threshold in robust standard deviations of the score in the region.
+    min_contrast : float
+        Smallest detection threshold, colour levels (0-255).
+    acquire_radius : float
+        m, radius around the release point where the disc is first looked for.
+    thrower_radius : float
+        m, detections this close to the release point are not used to acquire the disc.
+    acquire_start : float
+        m, an acquisition chain must start within this distance outside ``thrower_radius``.
+    acquire_miss : float
+        m, the straight line through an acquisition chain must pass this close to the release.
+    min_speed, max_speed : float
+        m/s, plausible horizontal speeds while acquiring.
+    gate_px : float
+        Base radius of the tracking gate, pixels (grows with missed frames and speed).
+    max_missed : int
+        Frames without a detection before the track ends.
+    model_points : int
+        Detections the motion model is fitted to.
+    stop_speed : float
+        m/s: the disc has landed once it moves slower than this for ``stop_frames`` steps.
+    stop_frames : int
+    release_window : float
+        s, length of the early track fitted for the release time and heading.
+    max_release_gap : float
+        s, the release may precede the first detection by at most this.
+    smooth_window : int
+        Frames of the local quadratic smoother of the mapped path (odd; 1 = no smoothing).
+    """
+
+    disc_diameter: float = 0.211
+    reference_offsets: tuple[int, ...] = (4, 8)
+    shadow_factor_min: float = 0.25
+    threshold_sigma: float = 6.0
+    min_contrast: float = 14.0
+    acquire_radius: float = 25.0
+    thrower_radius: float = 2.5
+    acquire_start: float = 6.0
+    acquire_miss: float = 2.5
+    min_speed: float = 4.0
+    max_speed: float = 45.0
+    gate_px: float = 6.0
+    max_missed: int = 12
+    model_points: int = 7
+    stop_speed: float = 1.5
+    stop_frames: int = 2
+    release_window: float = 0.5
+    max_release_gap: float = 0.6
+    smooth_window: int = 5
+
+    def __post_init__(self) -> None:
+        if not self.reference_offsets or min(self.reference_offsets) < 1:
+            raise ValueError(f"reference_offsets: expected positive frame offsets, got {self.reference_offsets!r}")
+        for name in ("disc_diameter", "acquire_radius", "gate_px", "release_window", "max_release_gap"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"DroneTrackSettings.{name}: expected a positive number, got {value!r}")
+        if self.smooth_window < 1 or self.smooth_window % 2 == 0:
+            raise ValueError(f"DroneTrackSettings.smooth_window: expected an odd number >= 1, got {self.smooth_window}")
+
+
+@dataclass(frozen=True, eq=False)
+class DronePath:
+    """The disc's measured flight path from the drone.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        s since release (``pts - release_time``; NaN where the release time is unknown).
+    xy : ndarray, shape (N, 2)
+        Field m, parallax-corrected and lightly smoothed; frames where the disc was not seen are
+        interpolated (see ``found``).
+    pixels : ndarray, shape (N, 2)
+        Drone image pixels (distorted, as in the video) of the disc centre; NaN where not found.
+    frames : ndarray of int, shape (N,)
+        Frame indices in the drone video.
+    pts : ndarray, shape (N,)
+        s, presentation times of those frames (drone video clock).
+    found : ndarray of bool, shape (N,)
+        Whether the disc was detected in the frame.
+    release_time : float
+        s on the drone video clock (NaN if unknown).
+    status : str
+        ``"ok"`` or a short failure keyword (``"not found"``, ``"no video"`` ...).
+    message : str
+        Why, or notes (empty when nothing to say).
+    heights : ndarray, shape (N,)
+        m, disc heights used for the parallax correction.
+    xy_raw : ndarray, shape (N, 2)
+        Field m of the detections before smoothing (NaN where not found).
+    heading : float
+        rad, initial heading of the velocity at release (counter-clockwise from +x).
+    heading_unc : float
+        rad, 1-sigma uncertainty of ``heading`` from the fit's residuals.
+    release_time_unc : float
+        s, 1-sigma uncertainty of ``release_time``.
+    speed : float
+        m/s, horizontal speed at release from the early-track fit.
+    release_point : ndarray, shape (2,)
+        Field m, where the release was placed (the extrapolation target).
+    landed : bool
+        True if the track ended because the disc stopped, False if it was lost or left the clip.
+    """
+
+    t: np.ndarray
+    xy: np.ndarray
+    pixels: np.ndarray
+    frames: np.ndarray
+    pts: np.ndarray
+    found: np.ndarray
+    release_time: float
+    status: str
+    message: str = ""
+    heights: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    xy_raw: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    heading: float = float("nan")
+    heading_unc: float = float("nan")
+    release_time_unc: float = float("nan")
+    speed: float = float("nan")
+    release_point: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    landed: bool = False
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def landing_point(self) -> np.ndarray:
+        """(2,) field m: the last point of the path (NaN if empty)."""
+        return self.xy[-1].copy() if len(self.xy) else np.full(2, np.nan)
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    @classmethod
+    def failed(cls, status: str, message: str) -> "DronePath":
+        """An empty path that says why."""
+        empty = np.zeros(0)
+        return cls(t=empty, xy=np.zeros((0, 2)), pixels=np.zeros((0, 2)), frames=np.zeros(0, int), pts=empty,
+                   found=np.zeros(0, bool), release_time=float("nan"), status=status, message=message,
+                   heights=empty, xy_raw=np.zeros((0, 2)))
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per frame: t, x, y, frame, pts, found, u, v, height_m, x_raw, y_raw."""
+        return pd.DataFrame({
+            "t": self.t, "x": self.xy[:, 0], "y": self.xy[:, 1], "frame": self.frames, "pts": self.pts,
+            "found": self.found, "u": self.pixels[:, 0], "v": self.pixels[:, 1], "height_m": self.heights,
+            "x_raw": self.xy_raw[:, 0], "y_raw": self.xy_raw[:, 1],
+        })
+
+    def with_height(self, ground_map: Any, height: HeightProfile, *, settings: "DroneTrackSettings | None" = None,
+                    release_height: float = 1.5) -> "DronePath":
+        """Redo the mapping, release time and heading with another height profile.
+
+        The detections (pixels) are kept; only the parallax correction changes. Two passes of
+        (release time -> heights -> mapping) make the heights consistent with the release time.
+        """
+        if len(self) == 0:
+            return self
+        return _map_path(self, ground_map, height, settings or DroneTrackSettings(), release_height)
+
+
+# ------------------------------------------------------------------------------------ scoring
+def residual_score(image: np.ndarray, background: np.ndarray, *, shadow_factor_min: float = 0.25) -> np.ndarray:
+    """Shadow-insensitive colour change of ``image`` against ``background``.
+
+    Parameters
+    ----------
+    image, background : ndarray, shape (H, W, 3), BGR (any numeric type)
+    shadow_factor_min : float
+        Darkening factors in ``[shadow_factor_min, 1]`` count as shadow (score 0).
+
+    Returns
+    -------
+    ndarray, shape (H, W), float32, colour levels: ``|I - a B|`` with
+    ``a = clip(I.B / B.B, shadow_factor_min, 1)``.
+    """
+    image = np.asarray(image, dtype=np.float32)
+    background = np.asarray(background, dtype=np.float32) + 1.0
+    if image.shape != background.shape or image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(f"image and background: expected equal (H, W, 3) shapes, got {image.shape} and {background.shape}")
+    dot = np.einsum("ijk,ijk->ij", image, background)
+    norm = np.einsum("ijk,ijk->ij", background, background)
+    factor = np.clip(dot / norm, shadow_factor_min, 1.0)
+    residual = image - factor[..., None] * background
+    return np.sqrt(np.einsum("ijk,ijk->ij", residual, residual))
+
+
+@dataclass(frozen=True)
+class _Blob:
+    centre: np.ndarray  # (2,) pixels, full image
+    area: int
+    strength: float  # sum of the score above threshold
+
+
+def detect_blobs(score: np.ndarray, threshold: float, *, origin: tuple[int, int] = (0, 0), min_area: int = 2,
+                 max_area: int = 10_000) -> list[_Blob]:
+    """Connected regions of ``score > threshold`` with their weighted centres.
+
+    Parameters
+    ----------
+    score : ndarray, shape (H, W)
+    threshold : float
+    origin : (x0, y0)
+        Pixel of ``score[0, 0]`` in the full image.
+    min_area, max_area : int
+        Blob size limits, pixels.
+
+    Returns
+    -------
+    list of blobs (centre (2,) full-image pixels, area, strength), strongest first.
+    """
+    mask = (score > threshold).astype(np.uint8)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    blobs = []
+    weight_all = np.clip(score - 0.5 * threshold, 0.0, None)
+    for label in range(1, count):
+        x, y, w, h, area = stats[label]
+        if area < min_area or area > max_area:
+            continue
+        # weighted centre over the blob grown by one pixel, so the anti-aliased rim counts
+        x0, y0 = max(x - 1, 0), max(y - 1, 0)
+        x1, y1 = min(x + w + 1, score.shape[1]), min(y + h + 1, score.shape[0])
+        region = cv2.dilate((labels[y0:y1, x0:x1] == label).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        weights = np.where(region, weight_all[y0:y1, x0:x1], 0.0)
+        total = float(weights.sum())
+        if total <= 0:
+            continue
+        vv, uu = np.mgrid[y0:y1, x0:x1]
+        centre = np.array([(weights * uu).sum() / total + origin[0], (weights * vv).sum() / total + origin[1]])
+        strength = float(np.clip(score[y0:y1, x0:x1] - threshold, 0, None)[region].sum())
+        blobs.append(_Blob(centre, int(area), strength))
+    blobs.sort(key=lambda b: -b.strength)
+    return blobs
+
+
+def _robust_threshold(score: np.ndarray, settings: DroneTrackSettings) -> float:
+    sample = score[:: max(1, score.shape[0] // 64), :: max(1, score.shape[1] // 64)]
+    median = float(np.median(sample))
+    mad = float(np.median(np.abs(sample - median)))
+    return max(settings.min_contrast, median + settings.threshold_sigma * 1.4826 * mad)
+
+
+# ------------------------------------------------------------------------------------ frames
+def _frame_source(video: Any, start: float | None, stop: float | None) -> Iterable[tuple[int, float, np.ndarray]]:
+    """(index, pts, BGR image) from a video path, or from a sequence of images (pts = index / fps given)."""
+    if isinstance(video, (str, os.PathLike)):
+        from trackkit.video import read_frames
+
+        return ((f.index, f.pts, f.image) for f in read_frames(video, start=start, stop=stop, strict=False))
+    if isinstance(video, tuple) and len(video) == 2:
+        images, pts = video
+        return ((i, float(p), np.asarray(img)) for i, (img, p) in enumerate(zip(images, pts))
+                if (start is None or p >= start) and (stop is None or p < stop))
+    raise TypeError(f"video: expected a video path or (images, pts), got {type(video).__name__}")
+
+
+def _frame_count_hint(video: Any) -> int | None:
+    if isinstance(video, (str, os.PathLike)):
+        try:
+            from trackkit.video import probe
+
+            return probe(video).frame_count
+        except ValueError:
+            return None
+    return len(video[0])
+
+
+class _Warp:
+    """Maps a region of frame k into reference frame r through the ground (local homography)."""
+
+    def __init__(self, ground_map: Any) -> None:
+        self.ground_map = ground_map
+
+    def patch(self, reference: np.ndarray, k: int, r: int, roi: tuple[int, int, int, int]) -> np.ndarray | None:
+        x0, y0, x1, y1 = roi
+        corners = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=np.float64)
+        ground = self.ground_map.pixel_to_field(k, corners, 0.0)
+        in_ref = self.ground_map.field_to_pixel(r, ground)
+        if not np.all(np.isfinite(in_ref)):
+            return None
+        # homography: ROI pixel (relative) -> reference pixel
+        H = cv2.getPerspectiveTransform((corners - [x0, y0]).astype(np.float32), in_ref.astype(np.float32))
+        return cv2.warpPerspective(reference, H, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                                   borderMode=cv2.BORDER_REPLICATE)
+
+
+def _clip_roi(centre: np.ndarray, half: float, size: tuple[int, int]) -> tuple[int, int, int, int] | None:
+    w, h = size
+    x0, y0 = int(math.floor(centre[0] - half)), int(math.floor(centre[1] - half))
+    x1, y1 = int(math.ceil(centre[0] + half)) + 1, int(math.ceil(centre[1] + half)) + 1
+    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+    if x1 - x0 < 4 or y1 - y0 < 4:
+        return None
+    return x0, y0, x1, y1
+
+
+def _score_roi(image: np.ndarray, buffer: dict[int, np.ndarray], warp: _Warp, k: int, roi, settings) -> np.ndarray | None:
+    x0, y0, x1, y1 = roi
+    current = image[y0:y1, x0:x1]
+    score = None
+    for d in settings.reference_offsets:
+        reference = buffer.get(k - d)
+        if reference is None:
+            continue
+        patch = warp.patch(reference, k, k - d, roi)
+        if patch is None:
+            continue
+        s = residual_score(current, patch, shadow_factor_min=settings.shadow_factor_min)
+        score = s if score is None else np.minimum(score, s)
+    return score
+
+
+# ------------------------------------------------------------------------------------ motion
+def _predict(times: Sequence[float], points: Sequence[np.ndarray], at: float, degree_max: int = 2) -> np.ndarray:
+    t = np.asarray(times, dtype=np.float64)
+    p = np.asarray(points, dtype=np.float64)
+    if len(t) == 1:
+        return p[0]
+    degree = min(degree_max, len(t) - 1) if len(t) >= 4 else 1
+    t0 = t[-1]
+    coef = np.polyfit(t - t0, p, degree)
+    powers = np.array([(at - t0) ** (degree - i) for i in range(degree + 1)])
+    return powers @ coef
+
+
+def _pixel_scale(ground_map: Any, k: int, pixel: np.ndarray) -> float:
+    """m per pixel on the ground around ``pixel`` in frame k."""
+    pts = np.array([pixel, pixel + [1.0, 0.0], pixel + [0.0, 1.0]])
+    xy = ground_map.pixel_to_field(k, pts, 0.0)
+    return float(0.5 * (np.linalg.norm(xy[1] - xy[0]) + np.linalg.norm(xy[2] - xy[0])))
+
+
+# ------------------------------------------------------------------------------------ tracking
+def track_drone_path(
+    video: Any,
+    ground_map: Any,
+    *,
+    height: HeightProfile = None,
+    release_xy: Sequence[float] = (0.0, 0.0),
+    release_height: float = 1.5,
+    start: float | None = None,
+    stop: float | None = None,
+    settings: DroneTrackSettings | None = None,
+    progress: bool | str = False,
+) -> DronePath:
+    """Track the disc in a drone clip and map its path to the field.
+
+    Parameters
+    ----------
+    video : str or os.PathLike, or (images, pts)
+        The drone clip (decoded with its real timestamps), or BGR images (H, W, 3) with their
+        times in s.
+    ground_map : calibration.drone.DroneGroundMap
+        Per-frame mapping of this clip's pixels to the field (``pixel_to_field(k, px, height)``
+        and ``field_to_pixel(k, xyz)``); frame indices are the video's.
+    height : None, float, callable or (t, z)
+        Disc height for the parallax correction: None uses ``release_height`` throughout (a
+        first guess; see :meth:`DronePath.with_height`), a float in m, ``f(tau) -> z`` with
+        ``tau`` s since release, or a simulated path's ``(t, z)`` arrays (s since release, m).
+    release_xy : (2,) field m
+        The release point (the field origin by definition of the field frame).
+    release_height : float
+        m, height at release (used before the release and without ``height``).
+    start, stop : float, optional
+        s, the stretch of the clip to read (default all of it).
+    settings : DroneTrackSettings
+    progress : bool or str
+        Show a tqdm bar (a str is its label).
+
+    Returns
+    -------
+    DronePath
+        ``status`` is ``"ok"``, or says why not (``"not found"``, ``"lost"`` with a message
+        naming the frame, ``"unreadable"``); expected failures are not raised.
+
+    Raises
+    ------
+    TypeError
+        ``video`` is neither a path nor (images, pts).
+    """
+    settings = settings or DroneTrackSettings()
+    release_xy = np.asarray(release_xy, dtype=np.float64).reshape(2)
+    label = str(video) if isinstance(video, (str, os.PathLike)) else "drone frames"
+    try:
+        source = iter(_frame_source(video, start, stop))
+    except ValueError as exc:  # VideoError
+        return DronePath.failed("unreadable", str(exc))
+    total = _frame_count_hint(video)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, desc=progress if isinstance(progress, str) else "drone", unit="frame",
+                   leave=False, disable=None)
+    warp = _Warp(ground_map)
+    keep = max(settings.reference_offsets)
+    buffer: dict[int, np.ndarray] = {}
+    order: deque[int] = deque()
+    size = None
+    dt_nominal = None
+
+    # acquisition state
+    chains: list[list[tuple[int, float, np.ndarray]]] = []
+    acquire_ring = None
+    confirmed: list[tuple[int, float, np.ndarray]] | None = None
+    # tracking state
+    track: list[tuple[int, float, np.ndarray | None]] = []  # (frame, pts, pixel or None)
+    missed = 0
+    end_reason = ""
+    landed = False
+    last_pts = None
+    frames_seen = 0
+    try:
+        for k, pts, image in source:
+            frames_seen += 1
+            if bar is not None:
+                bar.update(1)
+            if k >= ground_map.frame_count:
+                end_reason = f"the ground map covers frames 0..{ground_map.frame_count - 1} only"
+                break
+            if image.ndim == 2:
+                image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+            if size is None:
+                size = (image.shape[1], image.shape[0])
+            if last_pts is not None and dt_nominal is None:
+                dt_nominal = pts - last_pts
+            last_pts = pts
+            if len(buffer) and min(buffer) < k - keep:
+                pass
+            if any((k - d) in buffer for d in settings.reference_offsets):
+                if confirmed is None:
+                    if acquire_ring is None:
+                        acquire_ring = _acquisition_ring(release_xy, settings)
+                    confirmed = _acquire_step(image, buffer, warp, ground_map, k, pts, chains, acquire_ring,
+                                              release_xy, release_height, size, settings)
+                    if confirmed is not None:
+                        track = [(f, p, px) for f, p, px in confirmed]
+                        missed = 0
+                else:
+                    status = _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, settings)
+                    if status == "found":
+                        missed = 0
+                        if _stopped(track, ground_map, settings):
+                            landed = True
+                            break
+                    elif status == "missed":
+                        missed += 1
+                        if missed > settings.max_missed:
+                            end_reason = f"disc lost after frame {_last_found(track)[0]} (not seen for {missed} frames)"
+                            break
+                    else:  # left the image
+                        end_reason = f"disc left the image after frame {_last_found(track)[0]}"
+                        break
+            buffer[k] = image
+            order.append(k)
+            while order and order[0] < k - keep:
+                buffer.pop(order.popleft(), None)
+    except ValueError as exc:  # decoding problems surface as VideoError
+        if confirmed is None:
+            return DronePath.failed("unreadable", f"{label}: {exc}")
+        end_reason = f"decoding stopped: {exc}"
+    finally:
+        if bar is not None:
+            bar.close()
+        close = getattr(source, "close", None)
+        if close is not None:
+            close()
+    if confirmed is None:
+        return DronePath.failed("not found", (
+            f"{label}: no disc found leaving the release point in {frames_seen} frames "
+            f"(searched {settings.acquire_radius:g} m around ({release_xy[0]:g}, {release_xy[1]:g}))"))
+    # trim trailing misses; after a stop keep the first stationary frame as the landing
+    while track and track[-1][2] is None:
+        track.pop()
+    if landed:
+        del track[len(track) - settings.stop_frames:]
+    frames = np.array([f for f, _, _ in track], dtype=int)
+    pts = np.array([p for _, p, _ in track], dtype=np.float64)
+    pixels = np.array([px if px is not None else (np.nan, np.nan) for _, _, px in track], dtype=np.float64)
+    found = np.isfinite(pixels[:, 0])
+    message = "" if landed else (end_reason or "the clip ended before the disc stopped")
+    path = DronePath(t=np.full(len(frames), np.nan), xy=np.full((len(frames), 2), np.nan), pixels=pixels, frames=frames,
+                     pts=pts, found=found, release_time=float("nan"), status="ok", message=message,
+                     heights=np.zeros(len(frames)), xy_raw=np.full((len(frames), 2), np.nan), release_point=release_xy,
+                     landed=landed)
+    logger.info("%s: disc tracked over frames %d..%d (%d detections, %s)", label, frames[0], frames[-1], found.sum(),
+                "landed" if landed else message)
+    return _map_path(path, ground_map, height, settings, release_height)
+
+
+def _last_found(track):
+    for entry in reversed(track):
+        if entry[2] is not None:
+            return entry
+    return track[-1]
+
+
+def _acquisition_ring(release_xy: np.ndarray, settings: DroneTrackSettings) -> np.ndarray:
+    angles = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    return release_xy + settings.acquire_radius * np.column_stack([np.cos(angles), np.sin(angles)])
+
+
+def _acquire_step(image, buffer, warp, ground_map, k, pts, chains, ring, release_xy, release_height, size, settings):
+    """Look for the disc around the release point; return the confirmed chain (or None)."""
+    ring_px = ground_map.field_to_pixel(k, ring)
+    ring_px = ring_px[np.all(np.isfinite(ring_px), axis=1)]
+    if len(ring_px) < 3:
+        return None
+    x0, y0 = np.floor(ring_px.min(axis=0)).astype(int)
+    x1, y1 = np.ceil(ring_px.max(axis=0)).astype(int)
+    roi = (max(x0, 0), max(y0, 0), min(x1, size[0]), min(y1, size[1]))
+    if roi[2] - roi[0] < 8 or roi[3] - roi[1] < 8:
+        return None
+    score = _score_roi(image, buffer, warp, k, roi, settings)
+    if score is None:
+        return None
+    threshold = _robust_threshold(score, settings)
+    centre_px = np.array([(roi[0] + roi[2]) / 2, (roi[1] + roi[3]) / 2])
+    scale = _pixel_scale(ground_map, k, centre_px)
+    disc_area = math.pi * (settings.disc_diameter / 2 / scale) ** 2
+    blobs = detect_blobs(score, threshold, origin=(roi[0], roi[1]), min_area=1, max_area=int(12 * disc_area + 30))
+    candidates = []
+    for blob in blobs[:40]:
+        xy = ground_map.pixel_to_field(k, blob.centre[None], release_height)[0]
+        distance = float(np.linalg.norm(xy - release_xy))
+        if settings.thrower_radius < distance < settings.acquire_radius:
+            candidates.append((blob, xy, distance))
+    new_chains = []
+    for blob, xy, distance in candidates:
+        entry = (k, pts, blob.centre, xy, distance)
+        extended = False
+        for chain in chains:
+            last = chain[-1]
+            if last[0] != k - 1:
+                continue
+            dt = pts - last[1]
+            if dt <= 0:
+                continue
+            step = xy - last[3]
+            speed = float(np.linalg.norm(step)) / dt
+            if not settings.min_speed <= speed <= settings.max_speed:
+                continue
+            if distance - last[4] < 0.6 * speed * dt:  # moving away from the release point
+                continue
+            if len(chain) >= 2:
+                before = chain[-2]
+                predicted = last[3] + (last[3] - before[3]) * dt / (last[1] - before[1])
+                if np.linalg.norm(xy - predicted) > 0.25 * speed * dt + 3 * scale:
+                    continue
+            new_chains.append(chain + [entry])
+            extended = True
+        # a new chain starts where the disc leaves the thrower, not anywhere in the field
+        if not extended and distance < settings.thrower_radius + settings.acquire_start:
+            new_chains.append([entry])
+    # chains not extended this frame are dropped (the disc is bright while it leaves the thrower)
+    chains[:] = [c for c in new_chains][:200]
+    complete = [c for c in chains if len(c) >= 3]
+    if not complete:
+        return None
+
+    def miss_distance(chain):
+        # distance of the release point from the chain's straight line
+        a, b = chain[0][3], chain[-1][3]
+        direction = (b - a) / max(np.linalg.norm(b - a), 1e-9)
+        offset = release_xy - a
+        return abs(direction[0] * offset[1] - direction[1] * offset[0])
+
+    complete = [c for c in complete if miss_distance(c) < settings.acquire_miss]
+    if not complete:
+        return None
+    best = min(complete, key=miss_distance)
+    logger.debug("acquired the disc at frame %d (%d candidate chains)", best[0][0], len(complete))
+    return [(e[0], e[1], e[2]) for e in best]
+
+
+def _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, settings) -> str:
+    found = [(p, px) for _, p, px in track if px is not None][-settings.model_points:]
+    times = [p for p, _ in found]
+    points = [px for _, px in found]
+    predicted = _predict(times, points, pts)
+    if len(points) >= 2:
+        frame_dt = max(times[-1] - times[-2], 1e-6)
+        velocity = np.linalg.norm(points[-1] - points[-2]) / frame_dt * (pts - times[-1])
+    else:
+        velocity = 0.0
+    gate = settings.gate_px + 1.5 * missed + 0.15 * velocity / max(missed + 1, 1)
+    w, h = size
+    if not (-gate < predicted[0] < w + gate and -gate < predicted[1] < h + gate):
+        return "left"
+    roi = _clip_roi(predicted, gate + 6, size)
+    if roi is None:
+        return "left"
+    score = _score_roi(image, buffer, warp, k, roi, settings)
+    if score is None:
+        track.append((k, pts, None))
+        return "missed"
+    scale = _pixel_scale(ground_map, k, np.clip(predicted, 0, [w - 1, h - 1]))
+    disc_area = math.pi * (settings.disc_diameter / 2 / scale) ** 2
+    # the local region is small: use the threshold from a wider noise estimate when possible
+    threshold = _robust_threshold(score, settings)
+    blobs = detect_blobs(score, threshold, origin=(roi[0], roi[1]), min_area=1, max_area=int(12 * disc_area + 30))
+    best = None
+    best_cost = np.inf
+    for blob in blobs:
+        distance = float(np.linalg.norm(blob.centre - predicted))
+        if distance > gate:
+            continue
+        cost = (distance / gate) ** 2 - 0.5 * math.log1p(blob.strength)
+        if cost < best_cost:
+            best, best_cost = blob, cost
+    if best is None:
+        track.append((k, pts, None))
+        return "missed"
+    track.append((k, pts, best.centre))
+    return "found"
+
+
+def _stopped(track, ground_map, settings) -> bool:
+    recent = [(f, p, px) for f, p, px in track[-(settings.stop_frames + 1):]]
+    if len(recent) < settings.stop_frames + 1 or any(px is None for _, _, px in recent):
+        return False
+    for (f0, p0, a), (f1, p1, b) in zip(recent[:-1], recent[1:]):
+        xa = ground_map.pixel_to_field(f0, a[None], 0.0)[0]
+        xb = ground_map.pixel_to_field(f1, b[None], 0.0)[0]
+        if np.linalg.norm(xb - xa) / max(p1 - p0, 1e-6) >= settings.stop_speed:
+            return False
+    return True
+
+
+# ------------------------------------------------------------------------------------ mapping
+def _height_function(height: HeightProfile, release_height: float) -> Callable[[np.ndarray], np.ndarray]:
+    if height is None:
+        return lambda tau: np.full(np.shape(tau), float(release_height))
+    if callable(height):
+        return lambda tau: np.asarray(height(np.asarray(tau, dtype=np.float64)), dtype=np.float64)
+    if isinstance(height, tuple) and len(height) == 2:
+        t_sim = np.asarray(height[0], dtype=np.float64)
+        z_sim = np.asarray(height[1], dtype=np.float64)
+        if t_sim.ndim != 1 or t_sim.shape != z_sim.shape or len(t_sim) < 2:
+            raise ValueError(f"height: expected (t, z) arrays of equal shape (M,), got {t_sim.shape} and {z_sim.shape}")
+        return lambda tau: np.interp(tau, t_sim, z_sim, left=z_sim[0], right=0.0)
+    value = float(height)
+    if not math.isfinite(value):
+        raise ValueError(f"height: expected a finite height in m, got {height!r}")
+    return lambda tau: np.full(np.shape(tau), value)
+
+
+def _smooth(t: np.ndarray, values: np.ndarray, window: int) -> np.ndarray:
+    """Local quadratic least-squares smoother over ``window`` samples (ends use one-sided windows)."""
+    n = len(t)
+    if window <= 1 or n < window:
+        return values.copy()
+    half = window // 2
+    out = np.empty_like(values)
+    for i in range(n):
+        lo = min(max(i - half, 0), n - window)
+        sl = slice(lo, lo + window)
+        tt = t[sl] - t[i]
+        coef = np.polyfit(tt, values[sl], 2)
+        out[i] = coef[-1]
+    return out
+
+
+def release_from_track(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, *, window: float = 0.5,
+                       max_gap: float = 0.6) -> tuple[float, float, float, float, float]:
+    """Release time and initial heading from the early track.
+
+    A quadratic in time is fitted to ``x`` and ``y`` over the first ``window`` s of valid
+    points; the release time is where the fitted curve passes closest to ``release_xy``
+    (searched up to ``max_gap`` s before the first point), the heading is the direction of the
+    fitted velocity there.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,), s (any clock)
+    xy : ndarray, shape (N, 2), field m (NaN rows ignored)
+    release_xy : ndarray, shape (2,), field m
+
+    Returns
+    -------
+    release_time : float, s on the clock of ``t``
+    release_time_unc : float, s (1 sigma)
+    heading : float, rad
+    heading_unc : float, rad (1 sigma)
+    speed : float, m/s, horizontal speed at release
+
+    Raises
+    ------
+    ValueError
+        Fewer than 4 valid points in the window.
+    """
+    valid = np.all(np.isfinite(xy), axis=1) & np.isfinite(t)
+    t, xy = t[valid], xy[valid]
+    if len(t) < 4:
+        raise ValueError(f"release_from_track: {len(t)} valid points, at least 4 are needed")
+    select = t <= t[0] + window
+    if select.sum() < 4:
+        select[: min(4, len(t))] = True
+    tt, pp = t[select] - t[0], xy[select]
+    degree = 2 if len(tt) >= 6 else 1
+    design = np.vander(tt, degree + 1, increasing=True)
+    coef, *_ = np.linalg.lstsq(design, pp, rcond=None)
+    residual = pp - design @ coef
+    dof = max(len(tt) - (degree + 1), 1)
+    sigma = math.sqrt(float(np.sum(residual**2)) / (2 * dof))
+    sigma = max(sigma, 0.005)
+    cov = np.linalg.inv(design.T @ design) * sigma**2
+
+    def position(tau):
+        return np.vander(np.atleast_1d(tau), degree + 1, increasing=True) @ coef
+
+    def distance(tau):
+        return float(np.linalg.norm(position(tau)[0] - release_xy))
+
+    result = minimize_scalar(distance, bounds=(-max_gap, 0.0), method="bounded", options={"xatol": 1e-6})
+    tau0 = float(result.x)
+    gradient = np.array([0.0] + [i * tau0 ** (i - 1) for i in range(1, degree + 1)])
+    velocity = gradient @ coef
+    speed = float(np.linalg.norm(velocity))
+    heading = float(np.arctan2(velocity[1], velocity[0]))
+    velocity_var = float(gradient @ cov @ gradient)  # per component
+    heading_unc = math.sqrt(velocity_var) / max(speed, 1e-6)
+    # release time: the along-track position error at tau0 over the speed
+    basis = np.vander(np.array([tau0]), degree + 1, increasing=True)[0]
+    position_var = float(basis @ cov @ basis)
+    time_unc = math.sqrt(position_var) / max(speed, 1e-6)
+    return t[0] + tau0, time_unc, heading, heading_unc, speed
+
+
+def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings: DroneTrackSettings,
+              release_height: float) -> DronePath:
+    h_of_tau = _height_function(height, release_height)
+    found = path.found
+    frames = path.frames
+    # fill the missed frames in pixel space (the motion is smooth over a few frames)
+    pixels_filled = path.pixels.copy()
+    if (~found).any() and found.sum() >= 2:
+        for c in range(2):
+            pixels_filled[~found, c] = np.interp(path.pts[~found], path.pts[found], path.pixels[found, c])
+
+    def mapped(heights):
+        out = np.empty((len(frames), 2))
+        for i, (k, px, h) in enumerate(zip(frames, pixels_filled, heights)):
+            out[i] = ground_map.pixel_to_field(int(k), px[None], float(h))[0]
+        return out
+
+    release_time = path.release_time if np.isfinite(path.release_time) else None
+    heights = np.full(len(frames), float(release_height))
+    xy = mapped(heights)
+    message = path.message
+    rt_unc = heading = heading_unc = speed = float("nan")
+    for _ in range(3):
+        try:
+            release_time, rt_unc, heading, heading_unc, speed = release_from_track(
+                path.pts, np.where(found[:, None], xy, np.nan), path.release_point,
+                window=settings.release_window, max_gap=settings.max_release_gap)
+        except ValueError as exc:
+            message = "; ".join(m for m in (message, f"no release time: {exc}") if m)
+            release_time = None
+            break
+        new_heights = np.clip(h_of_tau(path.pts - release_time), 0.0, None)
+        if np.allclose(new_heights, heights, atol=1e-3):
+            break
+        heights = new_heights
+        xy = mapped(heights)
+    xy_raw = np.where(found[:, None], xy, np.nan)
+    smooth = np.column_stack([_smooth(path.pts, xy[:, c], settings.smooth_window) for c in range(2)])
+    t = path.pts - release_time if release_time is not None else np.full(len(frames), np.nan)
+    return replace(path, t=t, xy=smooth, xy_raw=xy_raw, heights=heights,
+                   release_time=float("nan") if release_time is None else float(release_time),
+                   release_time_unc=rt_unc, heading=heading, heading_unc=heading_unc, speed=speed, message=message)
