@@ -69,11 +69,11 @@ def bench_intrinsics(work: Path, lens: str, size: tuple[int, int], rng: np.rando
 
 
 def bench_extrinsics(work: Path, calibrated: Camera, truth_lens: Camera, rng: np.random.Generator) -> dict:
-    board = Board("charuco", 9, 6, 0.1, 0.075, "5X5_100")
-    # side camera 4 m from the throw line, 1.4 m high, looking at the release area; the board lies
+    board = Board("charuco", 7, 5, 0.15, 0.11, "4X4_50")  # 1.05 m x 0.75 m, large markers for a grazing view
+    # side camera 3.5 m from the throw line, 1.6 m high, looking at the release area; the board lies
     # flat on the ground at the release point aligned with the field axes
     truth = Camera.look_at("side", "side", truth_lens.size, truth_lens.K, truth_lens.dist, truth_lens.fisheye,
-                           position=(0.8, -4.0, 1.4), target=(0.6, 0.3, 0.4))
+                           position=(0.6, -3.5, 1.6), target=(0.5, 0.4, 0.3))
     pose = syn.board_pose_in_field(truth, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     path = work / "extrinsics.mp4"
     syn.render_board_video(truth, board, [pose] * 24, path, fps=240, rng=rng, noise=2.0, blur=0.8, bitrate=40_000_000, crf=None)
@@ -85,7 +85,7 @@ def bench_extrinsics(work: Path, calibrated: Camera, truth_lens: Camera, rng: np
             continue
         position_err = float(np.linalg.norm(np.array(result.position) - truth.center))
         angle_err = orientation_error_deg(result.camera, truth)
-        out[label] = {"status": "ok", "distance_to_board_m": round(float(np.linalg.norm(truth.center - [0.45, 0.3, 0])), 2),
+        out[label] = {"status": "ok", "distance_to_board_m": round(float(np.linalg.norm(truth.center - [0.525, 0.375, 0])), 2),
                       "position_err_m": round(position_err, 4), "orientation_err_deg": round(angle_err, 4),
                       "rms_px": round(result.rms_px, 3), "corners": result.points_used,
                       "meets_target": bool(position_err <= 0.01 and angle_err <= 0.2)}

@@ -68,3 +68,22 @@ def test_validation_messages():
         make_camera(False).project(np.zeros((4, 2)))
     with pytest.raises(ValueError, match="parallel"):
         Camera.look_at("d", "drone", (10, 10), K, np.zeros(5), False, (0, 0, 100), (0, 0, 0))
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    position=st.tuples(st.floats(-10, 10), st.floats(-10, -2), st.floats(0.2, 5)),
+    k1=st.floats(-0.3, 0.1),
+    fisheye=st.booleans(),
+    u=st.floats(10, 630),
+    v=st.floats(10, 470),
+)
+def test_pixel_ray_plane_project_round_trip(position, k1, fisheye, u, v):
+    dist = [k1 / 3, 0.0, 0.0, 0.0] if fisheye else [k1, 0.0, 0.0, 0.0, 0.0]
+    cam = Camera.look_at("c", "side", (640, 480), K, dist, fisheye, position=position, target=(0.0, 0.0, 1.0))
+    wall = cam.intersect_plane([[u, v]], (0, 1.0, 0), (0, 1, 0))
+    if np.all(np.isfinite(wall)):
+        np.testing.assert_allclose(cam.project(wall), [[u, v]], atol=1e-5)
