@@ -322,23 +322,38 @@ class _ThrowLogger:
         rec.log(self.path("world/simulated/path"),
                 rr.LineStrips3D([sim.position], colors=[_COLORS["simulated"]],
                                 radii=rr.Radius.ui_points(2.0), labels=["simulated"]), static=True)
+        # Its shadow on the ground, to compare with the measured (ground) path.
+        rec.log(self.path("world/simulated/ground_track"),
+                rr.LineStrips3D([np.column_stack([sim.position[:, :2], np.full(len(sim.t), 0.04)])],
+                                colors=[(*_COLORS["simulated"], 120)], radii=rr.Radius.ui_points(1.0)),
+                static=True)
         rec.log(self.path("world/simulated/landing"),
                 rr.Points3D([sim.position[-1]], colors=[_COLORS["simulated"]],
-                            radii=rr.Radius.ui_points(5.0),
-                            labels=[f"simulated landing ({sim.position[-1, 0]:.1f}, {sim.position[-1, 1]:.1f}) m"]),
-                static=True)
-        mesh = _disc_mesh(self.review.disc_diameter)
+                            radii=rr.Radius.ui_points(5.0)), static=True)
+        # The disc: a frame that follows the centre without turning (the close-up view's origin,
+        # so its grid stays horizontal) and, under it, the body with the disc's attitude.
         disc = self.path("world/simulated/disc")
+        body = f"{disc}/body"
+        rec.send_columns(disc, indexes=[_time_column(sim.t)],
+                         columns=rr.Transform3D.columns(translation=sim.position))
+        rec.log(f"{disc}/marker", rr.Points3D([[0.0, 0.0, 0.0]], colors=[_COLORS["disc"]],
+                                              radii=rr.Radius.ui_points(7.0)), static=True)
+        mesh = _disc_mesh(self.review.disc_diameter)
         if mesh is not None:
             vertices, faces, normals = mesh
-            rec.log(disc, rr.Mesh3D(vertex_positions=vertices, triangle_indices=faces,
+            rec.log(body, rr.Mesh3D(vertex_positions=vertices, triangle_indices=faces,
                                     vertex_normals=normals, albedo_factor=_COLORS["disc"]), static=True)
-        # The normal, long enough to read the attitude at field scale.
-        rec.log(f"{disc}/normal", rr.Arrows3D(vectors=[[0.0, 0.0, 1.0]], colors=[_COLORS["disc"]],
-                                              radii=0.03), static=True)
-        rec.send_columns(disc, indexes=[_time_column(sim.t)],
-                         columns=rr.Transform3D.columns(translation=sim.position,
-                                                        mat3x3=np.transpose(sim.body_axes, (0, 2, 1))))
+        rec.log(f"{body}/normal", rr.Arrows3D(vectors=[[0.0, 0.0, 0.25]], colors=[(255, 255, 255)],
+                                              radii=0.006, labels=["normal"]), static=True)
+        rec.send_columns(body, indexes=[_time_column(sim.t)],
+                         columns=rr.Transform3D.columns(mat3x3=np.transpose(sim.body_axes, (0, 2, 1))))
+        # Velocity direction (0.35 m) and, where there is wind, the air flow: the angle between the
+        # disc plane and the velocity is the angle of attack.
+        direction = sim.velocity / np.maximum(np.linalg.norm(sim.velocity, axis=1, keepdims=True), 1e-9)
+        rec.log(f"{disc}/velocity", rr.Arrows3D.from_fields(colors=[_COLORS["velocity"]], radii=0.006,
+                                                            labels=["velocity"]), static=True)
+        rec.send_columns(f"{disc}/velocity", indexes=[_time_column(sim.t)],
+                         columns=rr.Arrows3D.columns(vectors=direction * 0.35))
 
         def series(entity: str, values: np.ndarray, name: str, color) -> None:
             rec.log(self.path(entity), rr.SeriesLines(colors=[color], names=[name], widths=[2.0]), static=True)
@@ -366,7 +381,7 @@ class _ThrowLogger:
         if ok.any():
             self.rec.log(self.path("world/measured/disc"),
                          rr.Points3D.from_fields(colors=[_COLORS["measured"]],
-                                                 radii=rr.Radius.ui_points(6.0)), static=True)
+                                                 radii=rr.Radius.ui_points(7.0)), static=True)
             self.rec.send_columns(self.path("world/measured/disc"), indexes=[_time_column(t[ok])],
                                   columns=rr.Points3D.columns(positions=xyz[ok]))
 
@@ -407,8 +422,14 @@ class _ThrowLogger:
             log.warning("%s camera: rerun sees %d frames in the review copy, PyAV %d; using PyAV's "
                         "timestamps", camera.role, len(nanos), len(copy.source_pts))
             nanos = np.round((copy.source_pts - copy.source_pts[0]) * 1e9).astype(np.int64)
-        rec.send_columns(video, indexes=[_time_column(copy.source_pts - origin)],
+        frame_times = copy.source_pts - origin
+        rec.send_columns(video, indexes=[_time_column(frame_times)],
                          columns=rr.VideoFrameReference.columns_nanos(nanos))
+        # Past the end of the review copy the view goes blank instead of holding the last frame.
+        period = float(np.median(np.diff(frame_times))) if len(frame_times) > 1 else 1.0 / (copy.source_fps or 30.0)
+        rec.set_time(TIMELINE, duration=float(frame_times[-1]) + period)
+        rec.log(video, rr.Clear(recursive=False))
+        rec.reset_time()
         self._overlays(camera, entity, scale, origin, copy)
         self._status(camera, copy, "")
         return "video"
@@ -426,7 +447,7 @@ class _ThrowLogger:
             # approximated by scaling the semi-axes; review copies keep the aspect ratio.
             lengths = found.astype(np.int64)
             rec.log(f"{over}/detection/centre",
-                    rr.Points2D.from_fields(colors=[_COLORS["detection"]], radii=2.5, draw_order=30.0),
+                    rr.Points2D.from_fields(colors=[_COLORS["detection"]], radii=rr.Radius.ui_points(2.5), draw_order=30.0),
                     static=True)
             rec.send_columns(f"{over}/detection/centre", indexes=[_time_column(t)],
                              columns=rr.Points2D.columns(positions=centre[found].reshape(-1, 2)).partition(lengths))
@@ -434,14 +455,14 @@ class _ThrowLogger:
                       for i in np.flatnonzero(found & np.all(np.isfinite(axes), axis=1))]
             ellipse_ok = (found & np.all(np.isfinite(axes), axis=1)).astype(np.int64)
             rec.log(f"{over}/detection/ellipse",
-                    rr.LineStrips2D.from_fields(colors=[_COLORS["detection"]], radii=1.0, draw_order=31.0),
+                    rr.LineStrips2D.from_fields(colors=[_COLORS["detection"]], radii=rr.Radius.ui_points(1.0), draw_order=31.0),
                     static=True)
             if strips:
                 rec.send_columns(f"{over}/detection/ellipse", indexes=[_time_column(t)],
                                  columns=rr.LineStrips2D.columns(strips=strips).partition(ellipse_ok))
             track = _split_finite(np.where(found[:, None], centre, np.nan))
             if track:
-                rec.log(f"{over}/track", rr.LineStrips2D(track, colors=[_COLORS["track"]], radii=0.7,
+                rec.log(f"{over}/track", rr.LineStrips2D(track, colors=[_COLORS["track"]], radii=rr.Radius.ui_points(0.7),
                                                          draw_order=20.0), static=True)
         self._release_marker(camera, over, scale, origin, copy)
         for name, lines, color in (("velocity_line", camera.velocity_line, _COLORS["velocity"]),
@@ -452,11 +473,11 @@ class _ThrowLogger:
             scaled = lines * scale
             labels = {"velocity_line": "velocity", "roll_line": "roll", "plate_line": "plate"}[name]
             if len(scaled) == 1:
-                rec.log(f"{over}/{name}", rr.LineStrips2D([scaled[0]], colors=[color], radii=1.5,
+                rec.log(f"{over}/{name}", rr.LineStrips2D([scaled[0]], colors=[color], radii=rr.Radius.ui_points(1.5),
                                                           labels=[labels], draw_order=40.0), static=True)
             else:
                 ok = np.all(np.isfinite(scaled.reshape(len(scaled), -1)), axis=1)
-                rec.log(f"{over}/{name}", rr.LineStrips2D.from_fields(colors=[color], radii=1.5,
+                rec.log(f"{over}/{name}", rr.LineStrips2D.from_fields(colors=[color], radii=rr.Radius.ui_points(1.5),
                                                                       draw_order=40.0), static=True)
                 rec.send_columns(f"{over}/{name}", indexes=[_time_column(t)],
                                  columns=rr.LineStrips2D.columns(strips=list(scaled[ok])).partition(ok.astype(np.int64)))
@@ -466,7 +487,7 @@ class _ThrowLogger:
             ends = np.stack([camera.centre - direction * half[:, None],
                              camera.centre + direction * half[:, None]], axis=1) * scale
             ok = np.all(np.isfinite(ends.reshape(n, -1)), axis=1)
-            rec.log(f"{over}/plate_line", rr.LineStrips2D.from_fields(colors=[_COLORS["plate"]], radii=1.5,
+            rec.log(f"{over}/plate_line", rr.LineStrips2D.from_fields(colors=[_COLORS["plate"]], radii=rr.Radius.ui_points(1.5),
                                                                       draw_order=40.0), static=True)
             if ok.any():
                 rec.send_columns(f"{over}/plate_line", indexes=[_time_column(t)],
@@ -474,18 +495,18 @@ class _ThrowLogger:
         if camera.path_pixels is not None and len(camera.path_pixels):
             path = camera.path_pixels * scale
             rec.log(f"{over}/path", rr.LineStrips2D(_split_finite(path), colors=[_COLORS["path"]],
-                                                    radii=1.5, labels=["tracked path"], draw_order=35.0),
+                                                    radii=rr.Radius.ui_points(1.5), labels=["tracked path"], draw_order=35.0),
                     static=True)
             if camera.path_pts is not None:
                 ok = np.all(np.isfinite(path), axis=1)
-                rec.log(f"{over}/path_position", rr.Points2D.from_fields(colors=[_COLORS["path"]], radii=4.0,
+                rec.log(f"{over}/path_position", rr.Points2D.from_fields(colors=[_COLORS["path"]], radii=rr.Radius.ui_points(4.0),
                                                                          draw_order=36.0), static=True)
                 if ok.any():
                     rec.send_columns(f"{over}/path_position", indexes=[_time_column(camera.path_pts[ok] - origin)],
                                      columns=rr.Points2D.columns(positions=path[ok]))
         if camera.control_points is not None and len(camera.control_points):
             rec.log(f"{over}/control_points",
-                    rr.Points2D(camera.control_points * scale, colors=[_COLORS["control"]], radii=4.0,
+                    rr.Points2D(camera.control_points * scale, colors=[_COLORS["control"]], radii=rr.Radius.ui_points(4.0),
                                 labels=list(camera.control_point_labels) or None, draw_order=37.0),
                     static=True)
         self._simulated_in_camera(camera, over, scale)
@@ -506,15 +527,18 @@ class _ThrowLogger:
         label = f"RELEASE {frame_text} @ {camera.release_time:.4f} s"
         rec.set_time(TIMELINE, duration=t_release)
         rec.log(f"{over}/release", rr.Boxes2D(mins=[[2.0, 2.0]], sizes=[[w - 4.0, h - 4.0]],
-                                              colors=[_COLORS["release"]], radii=3.0, labels=[label],
+                                              colors=[_COLORS["release"]], radii=rr.Radius.ui_points(3.0),
                                               draw_order=50.0))
+        rec.log(f"{over}/release/label", rr.Points2D([[0.03 * w, 0.05 * h]], colors=[_COLORS["release"]],
+                                                     radii=rr.Radius.ui_points(4.0), labels=[label],
+                                                     show_labels=True, draw_order=51.0))
         rec.set_time(TIMELINE, duration=t_clear)
-        rec.log(f"{over}/release", rr.Clear(recursive=False))
+        rec.log(f"{over}/release", rr.Clear(recursive=True))
         rec.reset_time()
         if len(at) and camera.found[at[0]] and np.all(np.isfinite(camera.centre[at[0]])):
             rec.log(f"{over}/release_position",
-                    rr.Points2D([camera.centre[at[0]] * scale], colors=[_COLORS["release"]], radii=4.0,
-                                labels=["release"], draw_order=45.0), static=True)
+                    rr.Points2D([camera.centre[at[0]] * scale], colors=[_COLORS["release"]], radii=rr.Radius.ui_points(3.0),
+                                draw_order=45.0), static=True)
 
     def _simulated_in_camera(self, camera: CameraReview, over: str, scale: np.ndarray) -> None:
         sim, cam = self.review.simulated, camera.camera
@@ -532,10 +556,10 @@ class _ThrowLogger:
         strips = _split_finite(pixels)
         if not strips:
             return
-        self.rec.log(f"{over}/simulated", rr.LineStrips2D(strips, colors=[_COLORS["simulated"]], radii=1.0,
+        self.rec.log(f"{over}/simulated", rr.LineStrips2D(strips, colors=[_COLORS["simulated"]], radii=rr.Radius.ui_points(1.0),
                                                           labels=None, draw_order=25.0), static=True)
         ok = np.all(np.isfinite(pixels), axis=1)
-        self.rec.log(f"{over}/simulated_disc", rr.Points2D.from_fields(colors=[_COLORS["simulated"]], radii=3.0,
+        self.rec.log(f"{over}/simulated_disc", rr.Points2D.from_fields(colors=[_COLORS["simulated"]], radii=rr.Radius.ui_points(3.0),
                                                                        draw_order=26.0), static=True)
         self._send_points(f"{over}/simulated_disc", sim.t, pixels, ok)
 
@@ -707,30 +731,31 @@ def throw_blueprint(review: ThrowReview, cameras: dict[str, str] | None = None) 
         entity = camera_entity(role)
         if cameras.get(role) == "video":
             views.append(rrb.Spatial2DView(origin=entity, name=f"{role} camera",
-                                           contents=["$origin/**", f"- {entity}/status"]))
+                                           contents=["$origin/**", f"- /{entity}/status"]))
         else:
             views.append(rrb.TextDocumentView(origin=f"{entity}/status", name=f"{role} camera (missing)"))
     exclude = []
     for role in ROLES:
-        exclude += [f"- {camera_entity(role)}/video", f"- {camera_entity(role)}/overlays/**"]
+        exclude += [f"- /{camera_entity(role)}/video", f"- /{camera_entity(role)}/overlays/**"]
     field_contents = ["+ /world/**", *exclude]
     sim = review.simulated
     if sim is not None:
         end = sim.position[-1]
         target = [float(end[0]) * 0.5, float(end[1]) * 0.5, 0.0]
         reach = max(20.0, float(np.hypot(end[0], end[1])))
-        eye = rrb.EyeControls3D(kind="Orbital", position=[-0.35 * reach, target[1] - 0.55 * reach, 0.45 * reach],
+        eye = rrb.EyeControls3D(kind="Orbital", position=[-0.1 * reach, target[1] - 0.5 * reach, 0.3 * reach],
                                 look_target=target, eye_up=[0.0, 0.0, 1.0])
     else:
         eye = rrb.EyeControls3D(kind="Orbital", position=[-30.0, -40.0, 30.0], look_target=[30.0, 0.0, 0.0],
                                 eye_up=[0.0, 0.0, 1.0])
     field_view = rrb.Spatial3DView(origin="world", name="field", contents=field_contents, eye_controls=eye,
                                    line_grid=rrb.LineGrid3D(visible=True, spacing=10.0))
-    disc_view = rrb.Spatial3DView(origin="world", name="disc close-up",
-                                  contents=["+ /world/simulated/**", "+ /world/measured/**", "+ /world/field/**"],
-                                  eye_controls=rrb.EyeControls3D(kind="Orbital",
-                                                                 tracking_entity="world/simulated/disc"),
-                                  line_grid=rrb.LineGrid3D(visible=True, spacing=1.0))
+    disc_view = rrb.Spatial3DView(origin="world/simulated/disc", name="disc close-up",
+                                  contents=["+ /world/simulated/disc/**"],
+                                  eye_controls=rrb.EyeControls3D(kind="Orbital", position=[-0.45, -0.45, 0.25],
+                                                                 look_target=[0.0, 0.0, 0.0],
+                                                                 eye_up=[0.0, 0.0, 1.0]),
+                                  line_grid=rrb.LineGrid3D(visible=True, spacing=0.1))
     plots = rrb.Grid(
         rrb.TimeSeriesView(origin="plots/speed", name="speed (m/s)"),
         rrb.TimeSeriesView(origin="plots/height", name="height (m)"),
@@ -1000,15 +1025,18 @@ def _log_session_throw(rec: rr.RecordingStream, review: ThrowReview, color) -> N
     if sim is not None:
         rec.log(f"{base}/simulated", rr.LineStrips3D([sim.position], colors=[color], radii=rr.Radius.ui_points(2.0),
                                                      labels=[f"{review.throw} simulated"]), static=True)
+        rec.send_columns(f"{base}/disc", indexes=[_time_column(sim.t)],
+                         columns=rr.Transform3D.columns(translation=sim.position))
+        rec.log(f"{base}/disc/marker", rr.Points3D([[0.0, 0.0, 0.0]], colors=[color],
+                                                   radii=rr.Radius.ui_points(6.0)), static=True)
         mesh = _disc_mesh(review.disc_diameter)
         if mesh is not None:
-            rec.log(f"{base}/disc", rr.Mesh3D(vertex_positions=mesh[0], triangle_indices=mesh[1],
-                                              vertex_normals=mesh[2], albedo_factor=color), static=True)
-        rec.log(f"{base}/disc/normal", rr.Arrows3D(vectors=[[0.0, 0.0, 1.0]], colors=[color], radii=0.03),
+            rec.log(f"{base}/disc/body", rr.Mesh3D(vertex_positions=mesh[0], triangle_indices=mesh[1],
+                                                   vertex_normals=mesh[2], albedo_factor=color), static=True)
+        rec.log(f"{base}/disc/body/normal", rr.Arrows3D(vectors=[[0.0, 0.0, 1.0]], colors=[color], radii=0.03),
                 static=True)
-        rec.send_columns(f"{base}/disc", indexes=[_time_column(sim.t)],
-                         columns=rr.Transform3D.columns(translation=sim.position,
-                                                        mat3x3=np.transpose(sim.body_axes, (0, 2, 1))))
+        rec.send_columns(f"{base}/disc/body", indexes=[_time_column(sim.t)],
+                         columns=rr.Transform3D.columns(mat3x3=np.transpose(sim.body_axes, (0, 2, 1))))
         for quantity, values in (("speed", sim.speed), ("height", sim.position[:, 2])):
             entity = f"plots/{quantity}/{review.throw}"
             rec.log(entity, rr.SeriesLines(colors=[color], names=[f"throw {review.throw}"], widths=[2.0]), static=True)
