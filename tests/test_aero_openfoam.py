@@ -1,7 +1,8 @@
 """The whole CFD chain with OpenFOAM on the ``smoke`` preset: case, mesh, solve, collect, fly.
 
 A flattened ellipsoid (thick enough for the smoke preset's 6.6 mm surface cells) at 0 and 10
-degrees, plus one angle whose surface file is broken on purpose. About a minute on two cores.
+degrees, plus one angle whose surface file is broken and one whose solver settings make it
+diverge, on purpose. About a minute on two cores.
 """
 
 from __future__ import annotations
@@ -33,10 +34,15 @@ def smoke_sweep(tmp_path_factory):
     stl = root / "ellipsoid.stl"
     mesh.export(stl)
     out = root / "sweep"
-    code = aero.cli_main(["case", str(stl), "--out", str(out), "--preset", "smoke", "--alphas", "0,5,10"])
+    code = aero.cli_main(["case", str(stl), "--out", str(out), "--preset", "smoke", "--alphas", "0,5,10,15"])
     assert code == 0
     # Break the 5-degree case: its angle must fail with a message and the others must survive.
     (out / aero.angle_dirname(5.0) / "constant" / "triSurface" / "disc.stl").write_text("solid broken\n")
+    # Make the 15-degree case diverge: SIMPLE without under-relaxation blows up in a few iterations.
+    solution = out / aero.angle_dirname(15.0) / "system" / "fvSolution"
+    text = solution.read_text()
+    assert "{ p 0.3; }" in text and "U 0.7;" in text
+    solution.write_text(text.replace("{ p 0.3; }", "{ p 1.0; }").replace("U 0.7;", "U 1.0;"))
     code = aero.cli_main(["run", str(out), "--nice", "19"])
     return stl, out, code
 
@@ -49,6 +55,8 @@ def test_smoke_chain_runs_and_reports_per_angle(smoke_sweep):
     assert results[10.0].status == "converged", results[10.0].message
     assert results[5.0].status == "failed"
     assert "failed" in results[5.0].message and "log." in results[5.0].message
+    assert results[15.0].status == "diverged", results[15.0].message
+    assert "diverged" in results[15.0].message
     assert results[0.0].cells > 5000 and results[0.0].residuals
     report = (out / "report.md").read_text()
     assert "| 5 | failed |" in report
@@ -70,7 +78,7 @@ def test_smoke_resume_never_reruns_converged_angles(smoke_sweep):
     case = out / aero.angle_dirname(0.0)
     before = (case / "log.simpleFoam").stat().st_mtime_ns
     results = aero.run_sweeps(out, alphas=[0.0, 10.0])[out]
-    assert [r.status for r in results if r.alpha != 5.0] == ["converged", "converged"]
+    assert [r.status for r in results if r.alpha in (0.0, 10.0)] == ["converged", "converged"]
     assert (case / "log.simpleFoam").stat().st_mtime_ns == before
     assert not (case / "log.simpleFoam.1").exists()
 
