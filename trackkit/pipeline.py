@@ -1,0 +1,1082 @@
+"""``trackkit process``: measure, simulate and compare every throw of a session folder.
+
+Per throw (:func:`process_throw`):
+
+1. release parameters from the near cameras (:func:`trackkit.release.measure_release`); values a
+   throw's ``release = {...}`` table in session.toml gives fill parameters the cameras could not
+   measure (hand-measured, as in the study);
+2. the drone path (:func:`trackkit.drone_path.track_drone_path` on the calibration package's
+   per-frame ground map of the throw's drone clip), or the throw's ``tracker.txt`` (a Tracker
+   export) when there is no drone video;
+3. the yaw: the near cameras' yaw and the drone path's initial heading, combined by inverse
+   variance (the provenance says which and how);
+4. the simulation (simcore) with the session's wind, iterated with the drone path's parallax
+   correction (the path is re-mapped with the simulated heights, the release time and heading
+   re-fitted, the throw simulated again);
+5. a Monte Carlo over the measured uncertainties (landing points, landing area polygon, m^2);
+6. the comparison (simcore.compare_paths, paths aligned at release).
+
+A throw that fails at any step gets a row whose ``status`` and ``message`` say why; the session
+goes on. Outputs (docs/process.md): ``release.csv``, ``comparison.csv``, ``paths/``,
+``summary.png``, ``manifest.json``, ``<throw>.rrd`` and ``session.rrd``; every file is written
+atomically. Per-throw results are cached under ``OUT/.cache/<throw>/`` by a key of the input
+hashes, the calibration, the settings and the toolkit version (:mod:`trackkit.manifest`).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as futures
+import json
+import logging
+import math
+import multiprocessing
+import time
+import traceback
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+
+from trackkit.columns import (COMPARISON_COLUMNS, MEASURED_PATH_COLUMNS, MESSAGE, RELEASE_COLUMNS,
+                              RELEASE_PARAMETERS, SIMULATED_PATH_COLUMNS, STATUS, THROW, uncertainty_column)
+from trackkit.drone_path import DronePath, DroneTrackSettings, release_from_track, track_drone_path
+from trackkit.io import atomic_write_text
+from trackkit.manifest import cache_key, hash_files, jsonable, toolkit_version, write_manifest
+from trackkit.session import Session, Throw, load_session, select_throws
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["ProcessSettings", "ProcessResult", "ThrowResult", "process_session", "process_throw",
+           "combine_estimates", "COMPARISON_EXTRA_COLUMNS"]
+
+NEAR_ROLES = ("back", "side", "ground")
+#: Columns of comparison.csv after the contract's :data:`trackkit.columns.COMPARISON_COLUMNS`.
+COMPARISON_EXTRA_COLUMNS: tuple[str, ...] = (
+    "landing_distance_m", "measured_landing_x", "measured_landing_y", "simulated_landing_x", "simulated_landing_y",
+    "flight_time_s", "path_points", "release_time_drone_s", "drone_yaw_deg", "drone_yaw_unc_deg", "measured_source",
+)
+_CACHE_FORMAT = 1
+_DRONE_YAW_FLOOR_DEG = 0.3  # systematic floor of the drone heading (registration, parallax)
+#: Uncertainty of hand-measured parameters without one: the study's measurement intervals (CSV units).
+_STUDY_INTERVALS = {"speed_mps": 0.6, "spin_radps": 2.0, "pitch_deg": 2.0, "roll_deg": 5.0, "nose_deg": 2.0,
+                    "yaw_deg": 2.0}
+
+
+# ------------------------------------------------------------------------------------ settings
+@dataclass(frozen=True)
+class ProcessSettings:
+    """How ``trackkit process`` runs.
+
+    Attributes
+    ----------
+    jobs : int
+        Throws processed in parallel (worker processes).
+    monte_carlo_samples : int
+        Monte Carlo throws per throw (>= 3; 0 skips the Monte Carlo).
+    recording : bool
+        Write the rerun recordings (``<throw>.rrd``, ``session.rrd``).
+    connect : str or None
+        Stream the recordings to a running viewer (``""``: rerun's default address).
+    serve : bool
+        Serve the recordings to a web viewer.
+    force : bool
+        Recompute every throw even when its cached results match.
+    seed : int
+        Seed of the Monte Carlo samples (throw ``i`` uses ``seed + i``).
+    parallax_iterations : int
+        Rounds of (simulate -> re-map the drone path with the simulated heights).
+    drone : DroneTrackSettings
+    progress : bool
+        tqdm progress bars (per throw and camera).
+    """
+
+    jobs: int = 1
+    monte_carlo_samples: int = 500
+    recording: bool = True
+    connect: str | None = None
+    serve: bool = False
+    force: bool = False
+    seed: int = 0
+    parallax_iterations: int = 2
+    drone: DroneTrackSettings = field(default_factory=DroneTrackSettings)
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        if isinstance(self.jobs, bool) or not isinstance(self.jobs, int) or self.jobs < 1:
+            raise ValueError(f"jobs: expected an integer >= 1, got {self.jobs!r}")
+        samples = self.monte_carlo_samples
+        if isinstance(samples, bool) or not isinstance(samples, int) or (samples != 0 and samples < 3):
+            raise ValueError(f"monte_carlo_samples: expected 0 (no Monte Carlo) or an integer >= 3, got {samples!r}")
+        if self.parallax_iterations < 0:
+            raise ValueError(f"parallax_iterations: expected >= 0, got {self.parallax_iterations}")
+
+    def key_fields(self) -> dict[str, Any]:
+        """The settings that change a throw's results (part of the cache key)."""
+        return {"monte_carlo_samples": self.monte_carlo_samples, "seed": self.seed,
+                "parallax_iterations": self.parallax_iterations, "drone": asdict(self.drone),
+                "recording": self.recording}
+
+
+# ------------------------------------------------------------------------------------ results
+@dataclass(frozen=True, eq=False)
+class ThrowResult:
+    """Everything ``trackkit process`` found for one throw.
+
+    Attributes
+    ----------
+    throw : str
+    status : str
+        ``"ok"``, ``"partial"`` (some parameter or the comparison is missing) or ``"failed"``.
+    message : str
+        What is missing and why.
+    release_row : dict
+        ``release.csv`` row (:data:`trackkit.columns.RELEASE_COLUMNS`).
+    comparison_row : dict
+        ``comparison.csv`` row (contract columns + :data:`COMPARISON_EXTRA_COLUMNS`).
+    provenance : dict
+        Parameter name -> where its value came from.
+    measured : pandas.DataFrame or None
+        ``t, x, y`` (s since release, field m).
+    drone_track : pandas.DataFrame or None
+        Per-frame drone track (:meth:`DronePath.to_frame`).
+    simulated : pandas.DataFrame or None
+        Simulated path (:data:`trackkit.columns.SIMULATED_PATH_COLUMNS`).
+    landing : ndarray, shape (L, 2), or None
+        Monte Carlo landing points, field m.
+    landing_area : ndarray, shape (P, 2), or None
+        Landing-area outline (closed ring), field m.
+    timings : dict
+        Seconds per step.
+    key : str
+        Cache key.
+    cached : bool
+        Reused from the cache.
+    recording : str
+        Path of the throw's .rrd, or why there is none.
+    """
+
+    throw: str
+    status: str
+    message: str
+    release_row: dict
+    comparison_row: dict
+    provenance: dict = field(default_factory=dict)
+    measured: pd.DataFrame | None = None
+    drone_track: pd.DataFrame | None = None
+    simulated: pd.DataFrame | None = None
+    landing: np.ndarray | None = None
+    landing_area: np.ndarray | None = None
+    timings: dict = field(default_factory=dict)
+    key: str = ""
+    cached: bool = False
+    recording: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+@dataclass(frozen=True, eq=False)
+class ProcessResult:
+    """Outcome of :func:`process_session`.
+
+    Attributes
+    ----------
+    session : pathlib.Path
+    out_dir : pathlib.Path
+    throws : tuple of ThrowResult
+    outputs : dict of str to pathlib.Path
+        Name -> written file (``release.csv``, ``comparison.csv``, ``summary.png``, ...).
+    calibration : str
+        ``"ok"``, ``"reused"`` or what went wrong.
+    seconds : float
+    """
+
+    session: Path
+    out_dir: Path
+    throws: tuple[ThrowResult, ...]
+    outputs: Mapping[str, Path]
+    calibration: str = "ok"
+    seconds: float = 0.0
+
+    @property
+    def all_ok(self) -> bool:
+        """Every throw fully measured, simulated and compared."""
+        return bool(self.throws) and all(t.ok for t in self.throws)
+
+    def describe(self) -> str:
+        """A short report: one line per throw and where the results are."""
+        lines = [f"processed {len(self.throws)} throw(s) of {self.session} in {self.seconds:.1f} s "
+                 f"(calibration: {self.calibration})"]
+        for t in self.throws:
+            row = t.release_row
+            comp = t.comparison_row
+
+            def fmt(value, digits=1):
+                return "-" if value is None or not np.isfinite(value) else f"{value:.{digits}f}"
+
+            lines.append(
+                f"  throw {t.throw}: {t.status}{' (cached)' if t.cached else ''}; speed {fmt(row.get('speed_mps'))} m/s, "
+                f"yaw {fmt(row.get('yaw_deg'))} deg; measured {fmt(comp.get('measured_length_m'))} m, "
+                f"simulated {fmt(comp.get('simulated_length_m'))} m, path RMS {fmt(comp.get('path_rms_m'), 2)} m"
+                + (f" - {t.message}" if t.message else ""))
+        lines.append(f"results in {self.out_dir}:")
+        for name, path in self.outputs.items():
+            lines.append(f"  {name}: {path}")
+        return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------------ helpers
+def combine_estimates(estimates: Sequence[tuple[float, float, str]]) -> tuple[float, float, str]:
+    """Inverse-variance weighted mean of independent estimates of one angle or quantity.
+
+    Parameters
+    ----------
+    estimates : sequence of (value, sigma, label)
+        NaN values are skipped; a NaN or non-positive sigma makes the estimate unusable unless
+        it is the only one.
+
+    Returns
+    -------
+    value, sigma, provenance : float, float, str
+    """
+    usable = [(v, s, label) for v, s, label in estimates if np.isfinite(v) and np.isfinite(s) and s > 0]
+    if not usable:
+        finite = [(v, s, label) for v, s, label in estimates if np.isfinite(v)]
+        if finite:
+            return finite[0][0], float("nan"), finite[0][2]
+        return float("nan"), float("nan"), ""
+    if len(usable) == 1:
+        return usable[0][0], usable[0][1], usable[0][2]
+    weights = np.array([1 / s**2 for _, s, _ in usable])
+    values = np.array([v for v, _, _ in usable])
+    value = float(np.sum(weights * values) / weights.sum())
+    sigma = float(math.sqrt(1 / weights.sum()))
+    parts = [f"{label}: {v:.2f} +- {s:.2f} (weight {w / weights.sum():.2f})" for (v, s, label), w in zip(usable, weights)]
+    return value, sigma, "inverse-variance mean of " + "; ".join(parts)
+
+
+def _spin_direction(handedness: str, style: str) -> int:
+    """+1 (clockwise from above) for right backhand / left forehand, else -1."""
+    return 1 if (handedness == "right") == (style == "backhand") else -1
+
+
+def _empty_release_row(throw: str) -> dict:
+    row = {c: float("nan") for c in RELEASE_COLUMNS}
+    row[THROW] = throw
+    row[STATUS] = ""
+    row[MESSAGE] = ""
+    return row
+
+
+def _empty_comparison_row(throw: str) -> dict:
+    row = {c: float("nan") for c in COMPARISON_COLUMNS + COMPARISON_EXTRA_COLUMNS}
+    row[THROW] = throw
+    row[STATUS] = ""
+    row[MESSAGE] = ""
+    row["measured_source"] = ""
+    row["path_points"] = 0
+    return row
+
+
+@dataclass
+class _Parameter:
+    value: float = float("nan")
+    uncertainty: float = float("nan")
+    provenance: str = ""
+    reason: str = ""
+
+
+def _session_release(session_doc: Mapping[str, Any], throw: Throw) -> dict[str, float]:
+    """The throw's ``release = {...}`` table of session.toml (CSV names and units), if any."""
+    for entry in session_doc.get("throws", []) or []:
+        if isinstance(entry, Mapping) and str(entry.get("id")) == throw.id and isinstance(entry.get("release"), Mapping):
+            table = entry["release"]
+            out = {}
+            for name in RELEASE_PARAMETERS:
+                if name in table:
+                    value = table[name]
+                    if isinstance(value, bool) or not isinstance(value, (int, float)):
+                        raise ValueError(f"session.toml: throws[id={throw.id}].release.{name}: expected a number, got {value!r}")
+                    out[name] = float(value)
+                unc = uncertainty_column(name)
+                if unc in table:
+                    out[unc] = float(table[unc])
+            return out
+    return {}
+
+
+# ------------------------------------------------------------------------------------ one throw
+@dataclass(frozen=True)
+class _Context:
+    """What a worker needs to process a throw (picklable)."""
+
+    session_dir: Path
+    out_dir: Path
+    cameras_toml: Path | None
+    settings: ProcessSettings
+    index: int
+
+
+def _load_cameras(path: Path | None) -> tuple[dict, dict, str]:
+    """cameras.toml -> ({role: Camera}, {role: extras}, problem)."""
+    if path is None or not path.is_file():
+        return {}, {}, "no calibration (calibration/cameras.toml missing)"
+    from calibration.files import load_camera_records
+
+    try:
+        records, _ = load_camera_records(path)
+    except ValueError as exc:
+        return {}, {}, str(exc)
+    cameras, extras = {}, {}
+    for record in records.values():
+        cameras.setdefault(record.camera.role, record.camera)
+        extras.setdefault(record.camera.role, dict(record.extras))
+    return cameras, extras, ""
+
+
+def _measure_release(session: Session, throw: Throw, cameras: dict, calibration_problem: str, settings) -> tuple:
+    """(parameters {name: _Parameter}, release_position (3,), measurement or None, camera notes)."""
+    params = {name: _Parameter() for name in RELEASE_PARAMETERS}
+    position = np.full(3, np.nan)
+    measurement = None
+    near = {role: cameras[role] for role in NEAR_ROLES if role in cameras}
+    try:
+        from trackkit.release import measure_release
+    except ImportError as exc:
+        reason = f"near-camera release measurement not available ({exc})"
+        for p in params.values():
+            p.reason = reason
+        return params, position, None
+    if not near:
+        reason = f"no calibrated near camera: {calibration_problem or 'cameras.toml has no back/side/ground camera'}"
+        for p in params.values():
+            p.reason = reason
+        return params, position, None
+    try:
+        measurement = measure_release(throw.folder, near, release_height=throw.release_height,
+                                      handedness=session.handedness, style=session.style)
+    except Exception as exc:  # one bad throw never stops the session
+        logger.exception("throw %s: release measurement failed", throw.id)
+        reason = f"release measurement failed: {type(exc).__name__}: {exc}"
+        for p in params.values():
+            p.reason = reason
+        return params, position, None
+    for name in RELEASE_PARAMETERS:
+        measured = measurement.parameters.get(name)
+        if measured is None:
+            params[name].reason = "not reported by trackkit.release"
+            continue
+        params[name] = _Parameter(float(measured.value), float(measured.uncertainty), str(measured.provenance),
+                                  str(measured.reason))
+    position = np.asarray(getattr(measurement, "release_position", position), dtype=float).reshape(-1)[:3]
+    return params, position, measurement
+
+
+def _drone_path(session: Session, throw: Throw, cameras: dict, extras: dict, release_xy, settings: ProcessSettings,
+                notes: list[str]) -> tuple[DronePath | None, Any, str]:
+    """(DronePath or None, ground map result or None, why not)."""
+    video = throw.videos.get("drone")
+    if video is None:
+        return None, None, throw.missing.get("drone", "no drone video")
+    from calibration.drone import drone_ground_map
+    from calibration.session import load_calibration_config
+
+    try:
+        gcps = load_calibration_config(session.folder).ground_control
+    except ValueError as exc:
+        return None, None, f"ground control points: {exc}"
+    camera = cameras.get("drone")
+    entry = session.camera_for_role("drone")
+    height = entry.height if entry is not None and entry.height else extras.get("drone", {}).get("height")
+    ground = drone_ground_map(video, gcps, camera=camera, height=height)
+    if not ground.ok and camera is not None and gcps and all(g.pixel is None for g in gcps):
+        # cones not found in this clip: look for them where the calibrated drone saw them
+        from dataclasses import replace as _replace
+
+        hints = camera.project(np.array([[g.x, g.y, 0.0] for g in gcps]))
+        hinted = [_replace(g, pixel=(float(u), float(v))) for g, (u, v) in zip(gcps, hints)]
+        retry = drone_ground_map(video, hinted, camera=camera, height=height)
+        if retry.ok:
+            notes.append("drone: ground control from the calibrated drone pose (cones not found in this clip: "
+                         f"{ground.reason})")
+            ground = retry
+    if not ground.ok:
+        return None, ground, f"drone ground map: {ground.reason}"
+    notes.extend(f"drone: {w}" for w in ground.warnings)
+    path = track_drone_path(video, ground.ground_map, release_xy=release_xy, release_height=throw.release_height,
+                            settings=settings.drone, progress=f"throw {throw.id} drone" if settings.progress else False)
+    if not path.ok:
+        return None, ground, f"drone path: {path.status}: {path.message}"
+    return path, ground, ""
+
+
+def _tracker_path(throw: Throw, release_xy) -> tuple[pd.DataFrame | None, float, float, float, str]:
+    """(t, x, y frame with t since release, heading, heading unc, release time, why not) from tracker.txt."""
+    from trackkit.tracker_io import read_tracker
+
+    track = read_tracker(throw.tracker)
+    valid = np.isfinite(track.t) & np.isfinite(track.x) & np.isfinite(track.y)
+    t, xy = track.t[valid], track.xy[valid]
+    try:
+        release_time, _, heading, heading_unc, _ = release_from_track(t, xy, np.asarray(release_xy, float))
+    except ValueError as exc:
+        return None, float("nan"), float("nan"), float("nan"), f"{throw.tracker}: {exc}"
+    frame = pd.DataFrame({"t": t - release_time, "x": xy[:, 0], "y": xy[:, 1]})
+    return frame, heading, heading_unc, release_time, ""
+
+
+def _grouped_reasons(reasons: Mapping[str, str]) -> str:
+    """``"a, b: why; c: other"`` from ``{name: why}`` (names with the same reason share it)."""
+    groups: dict[str, list[str]] = {}
+    for name, reason in reasons.items():
+        groups.setdefault(reason, []).append(name)
+    return "; ".join(f"{', '.join(names)}: {reason}" for reason, names in groups.items())
+
+
+def _release_parameters(params: dict, throw: Throw, session: Session, release_xy) -> tuple[Any, str]:
+    from simcore import ReleaseParameters
+
+    needed = ("speed_mps", "spin_radps", "pitch_deg", "roll_deg", "nose_deg", "yaw_deg")
+    missing = [n for n in needed if not np.isfinite(params[n].value)]
+    if missing:
+        return None, "not simulated (missing " + _grouped_reasons(
+            {n: params[n].reason or "not measured" for n in missing}) + ")"
+    try:
+        release = ReleaseParameters.from_degrees(
+            speed=params["speed_mps"].value, spin=params["spin_radps"].value, pitch=params["pitch_deg"].value,
+            roll=params["roll_deg"].value, nose=params["nose_deg"].value, yaw=params["yaw_deg"].value,
+            release_height=throw.release_height, spin_direction=_spin_direction(session.handedness, session.style),
+            release_position=(float(release_xy[0]), float(release_xy[1])))
+    except ValueError as exc:
+        return None, f"not simulated: {exc}"
+    return release, ""
+
+
+def _nominal_heights(path: DronePath, throw: Throw, session: Session, disc, wind) -> tuple[np.ndarray, np.ndarray] | None:
+    """A height profile from a nominal throw with the drone's speed and heading (no release parameters)."""
+    from simcore import ReleaseParameters, simulate
+
+    if not (np.isfinite(path.speed) and np.isfinite(path.heading)):
+        return None
+    pitch = math.radians(10.0)
+    try:
+        release = ReleaseParameters(speed=max(path.speed / math.cos(pitch), 1.0), spin=5.2 * max(path.speed, 1.0),
+                                    pitch=pitch, roll=math.radians(10.0), nose=0.0, yaw=path.heading,
+                                    release_height=throw.release_height,
+                                    spin_direction=_spin_direction(session.handedness, session.style))
+        traj = simulate(disc, release, wind)
+    except Exception:  # a failed nominal simulation only loses the parallax correction
+        return None
+    return traj.t, traj.position[:, 2]
+
+
+def _uncertainty(params: dict, throw: Throw):
+    from simcore import Uncertainty
+
+    defaults = Uncertainty()
+    names = {"speed": "speed_mps", "spin": "spin_radps", "pitch": "pitch_deg", "roll": "roll_deg", "nose": "nose_deg",
+             "yaw": "yaw_deg"}
+    values = {}
+    for field_name, column in names.items():
+        unc = params[column].uncertainty
+        if np.isfinite(unc) and unc >= 0:
+            values[field_name] = math.radians(unc) if column.endswith("_deg") else float(unc)
+        else:
+            values[field_name] = getattr(defaults, field_name)
+    values["wind_speed"], values["wind_direction"] = throw.wind_unc
+    return Uncertainty(**values)
+
+
+def _camera_reviews(throw: Throw, cameras: dict, measurement, path: DronePath | None, drone_reason: str, ground):
+    from trackkit.review import CameraReview
+
+    reviews = []
+    for role in NEAR_ROLES:
+        video = throw.videos.get(role)
+        track = None if measurement is None else getattr(measurement, "cameras", {}).get(role)
+        if video is None:
+            reviews.append(CameraReview(role=role, camera=cameras.get(role), missing=throw.missing.get(role, "no video")))
+        elif track is not None:
+            try:
+                reviews.append(CameraReview.from_track(role, track, camera=cameras.get(role), video=video))
+            except (TypeError, ValueError) as exc:
+                reviews.append(CameraReview(role=role, camera=cameras.get(role), video=video, status=f"overlay: {exc}"))
+        else:
+            reviews.append(CameraReview(role=role, camera=cameras.get(role), video=video,
+                                        status="not measured"))
+    video = throw.videos.get("drone")
+    if video is None:
+        reviews.append(CameraReview(role="drone", missing=throw.missing.get("drone", "no video")))
+    elif path is None:
+        reviews.append(CameraReview(role="drone", camera=cameras.get("drone"), video=video, status=drone_reason))
+    else:
+        n = len(path)
+        reviews.append(CameraReview(
+            role="drone", camera=cameras.get("drone"), video=video, release_time=float(path.release_time),
+            frames=path.frames, pts=path.pts, centre=path.pixels, axes=np.full((n, 2), 2.0), angle=np.zeros(n),
+            found=path.found, path_pixels=np.where(np.isfinite(path.pixels), path.pixels, np.nan),
+            path_pts=path.pts))
+    return reviews
+
+
+def _fail(throw_id: str, message: str, key: str = "", timings=None) -> ThrowResult:
+    release = _empty_release_row(throw_id)
+    release[STATUS], release[MESSAGE] = "failed", message
+    comparison = _empty_comparison_row(throw_id)
+    comparison[STATUS], comparison[MESSAGE] = "failed", message
+    return ThrowResult(throw=throw_id, status="failed", message=message, release_row=release,
+                       comparison_row=comparison, key=key, timings=timings or {})
+
+
+def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowResult:
+    """Measure, simulate and compare one throw; never raises for a bad throw (the result says why)."""
+    settings = context.settings
+    timings: dict[str, float] = {}
+    notes: list[str] = []
+    started = time.perf_counter()
+    cameras, extras, calibration_problem = _load_cameras(context.cameras_toml)
+    if calibration_problem and throw.videos:
+        notes.append(calibration_problem)
+
+    # ---- 1. release parameters
+    clock = time.perf_counter()
+    params, position, measurement = _measure_release(session, throw, cameras, calibration_problem, settings)
+    timings["release_s"] = time.perf_counter() - clock
+    table = _session_release(session.document, throw)
+    for name in RELEASE_PARAMETERS:
+        if name in table and not np.isfinite(params[name].value):
+            unc = table.get(uncertainty_column(name), _STUDY_INTERVALS.get(name, float("nan")))
+            given = uncertainty_column(name) in table
+            params[name] = _Parameter(table[name], unc, "session.toml release table (hand-measured"
+                                      + ("" if given else ", uncertainty: the study's measurement interval") + ")", "")
+    release_xy = position[:2] if np.all(np.isfinite(position[:2])) else np.zeros(2)
+
+    # ---- 2. measured path
+    clock = time.perf_counter()
+    path, ground, drone_reason = None, None, ""
+    measured = None
+    source = ""
+    drone_heading = drone_heading_unc = float("nan")
+    release_time_drone = float("nan")
+    if "drone" in throw.videos:
+        try:
+            path, ground, drone_reason = _drone_path(session, throw, cameras, extras, release_xy, settings, notes)
+        except Exception as exc:
+            logger.exception("throw %s: drone path failed", throw.id)
+            drone_reason = f"drone path failed: {type(exc).__name__}: {exc}"
+        if path is not None:
+            source = "drone"
+    if path is None and throw.tracker is not None:
+        try:
+            measured, drone_heading, drone_heading_unc, release_time_drone, why = _tracker_path(throw, release_xy)
+        except ValueError as exc:
+            measured, why = None, str(exc)
+        if measured is not None:
+            source = f"tracker ({throw.tracker.name})"
+            if drone_reason:
+                notes.append(f"{drone_reason}; measured path from {throw.tracker.name}")
+            drone_reason = ""
+        else:
+            drone_reason = "; ".join(x for x in (drone_reason, why) if x)
+    elif path is None and not drone_reason:
+        drone_reason = throw.missing.get("drone", "no drone video and no tracker.txt")
+    timings["drone_s"] = time.perf_counter() - clock
+
+    # ---- 3. simulation, iterated with the drone path's parallax
+    from simcore import Wind, compare_paths, monte_carlo, simulate
+
+    disc = throw.load_disc()
+    wind = throw.wind
+    near_yaw = (params["yaw_deg"].value, params["yaw_deg"].uncertainty, params["yaw_deg"].provenance or "near cameras")
+    near_yaw_reason = params["yaw_deg"].reason
+
+    def update_yaw(heading, heading_unc, label):
+        if not np.isfinite(heading):
+            return
+        drone_unc = max(math.degrees(heading_unc) if np.isfinite(heading_unc) else _DRONE_YAW_FLOOR_DEG,
+                        _DRONE_YAW_FLOOR_DEG)
+        value, sigma, provenance = combine_estimates([near_yaw, (math.degrees(heading), drone_unc, label)])
+        if not np.isfinite(near_yaw[0]):
+            provenance = f"{label} only (near cameras: {near_yaw_reason or 'no yaw'})"
+        params["yaw_deg"] = _Parameter(value, sigma, provenance, "")
+
+    clock = time.perf_counter()
+    trajectory = None
+    sim_reason = ""
+    if path is not None:
+        update_yaw(path.heading, path.heading_unc, "drone path initial heading")
+    elif measured is not None:
+        update_yaw(drone_heading, drone_heading_unc, "Tracker path initial heading")
+    release, sim_reason = _release_parameters(params, throw, session, release_xy)
+    iterations = settings.parallax_iterations if path is not None else 0
+    if release is not None:
+        try:
+            trajectory = simulate(disc, release, wind)
+            for _ in range(iterations):
+                path = path.with_height(ground.ground_map, (trajectory.t, trajectory.position[:, 2]),
+                                        settings=settings.drone, release_height=throw.release_height)
+                update_yaw(path.heading, path.heading_unc, "drone path initial heading")
+                release, sim_reason = _release_parameters(params, throw, session, release_xy)
+                trajectory = simulate(disc, release, wind)
+        except Exception as exc:
+            logger.exception("throw %s: simulation failed", throw.id)
+            trajectory, sim_reason = None, f"simulation failed: {type(exc).__name__}: {exc}"
+    elif path is not None:
+        heights = _nominal_heights(path, throw, session, disc, wind)
+        if heights is not None:
+            path = path.with_height(ground.ground_map, heights, settings=settings.drone,
+                                    release_height=throw.release_height)
+            notes.append("drone parallax from a nominal height profile (release parameters missing)")
+    if path is not None:
+        release_time_drone = path.release_time
+        drone_heading, drone_heading_unc = path.heading, path.heading_unc
+        measured = pd.DataFrame({"t": path.t, "x": path.xy[:, 0], "y": path.xy[:, 1]})
+    timings["simulate_s"] = time.perf_counter() - clock
+
+    # ---- 4. Monte Carlo
+    clock = time.perf_counter()
+    mc = None
+    mc_reason = ""
+    if release is not None and settings.monte_carlo_samples:
+        try:
+            mc = monte_carlo(disc, release, wind, uncertainty=_uncertainty(params, throw),
+                             samples=settings.monte_carlo_samples, rng=settings.seed + context.index)
+        except Exception as exc:
+            logger.exception("throw %s: Monte Carlo failed", throw.id)
+            mc_reason = f"Monte Carlo failed: {type(exc).__name__}: {exc}"
+    timings["monte_carlo_s"] = time.perf_counter() - clock
+
+    # ---- 5. comparison
+    comparison = _empty_comparison_row(throw.id)
+    comparison["measured_source"] = source
+    comparison["release_time_drone_s"] = release_time_drone
+    comparison["drone_yaw_deg"] = math.degrees(drone_heading) if np.isfinite(drone_heading) else float("nan")
+    comparison["drone_yaw_unc_deg"] = math.degrees(drone_heading_unc) if np.isfinite(drone_heading_unc) else float("nan")
+    compare_reason = ""
+    if trajectory is not None:
+        comparison["simulated_length_m"] = float(np.linalg.norm(trajectory.landing_point - trajectory.position[0, :2]))
+        comparison["simulated_landing_x"], comparison["simulated_landing_y"] = map(float, trajectory.landing_point)
+        comparison["flight_time_s"] = float(trajectory.flight_time)
+    if mc is not None:
+        comparison["landing_area_m2"] = mc.area_m2
+    if measured is not None and trajectory is not None:
+        try:
+            result = compare_paths(measured["t"].to_numpy(), measured[["x", "y"]].to_numpy(), trajectory.t,
+                                   trajectory.position[:, :2], release_time_measured=0.0)
+            comparison.update(result.to_dict())
+            comparison["landing_distance_m"] = result.landing_distance
+            comparison["measured_landing_x"], comparison["measured_landing_y"] = result.measured_landing
+            comparison["path_points"] = result.n_points
+        except ValueError as exc:
+            compare_reason = f"comparison failed: {exc}"
+    elif measured is not None:
+        last = measured[["x", "y"]].to_numpy()[-1]
+        comparison["measured_length_m"] = float(np.linalg.norm(last - release_xy))
+        comparison["measured_landing_x"], comparison["measured_landing_y"] = map(float, last)
+        compare_reason = f"no comparison: {sim_reason}"
+    else:
+        compare_reason = f"no measured path: {drone_reason}"
+        if trajectory is None:
+            compare_reason += f"; {sim_reason}"
+    timings["compare_s"] = time.perf_counter() - clock
+
+    # ---- rows and status
+    release_row = _empty_release_row(throw.id)
+    for name, p in params.items():
+        release_row[name] = p.value
+        release_row[uncertainty_column(name)] = p.uncertainty
+    # spin_frames_per_rev is a by-product of the spin measurement (frames of one camera), not an
+    # input of the simulation: its absence alone does not make a throw partial
+    core = [n for n in RELEASE_PARAMETERS if n != "spin_frames_per_rev"]
+    missing_core = [n for n in core if not np.isfinite(params[n].value)]
+    release_row[STATUS] = "ok" if not missing_core else ("failed" if len(missing_core) == len(core) else "partial")
+    release_row[MESSAGE] = _grouped_reasons({n: params[n].reason or "not measured"
+                                             for n in RELEASE_PARAMETERS if not np.isfinite(params[n].value)})
+    problems = [r for r in (compare_reason, mc_reason) if r]
+    comparison[STATUS] = "ok" if not problems else ("failed" if measured is None and trajectory is None else "partial")
+    comparison[MESSAGE] = "; ".join(problems + notes)
+    status = "ok" if release_row[STATUS] == "ok" and comparison[STATUS] == "ok" else (
+        "failed" if release_row[STATUS] == "failed" and comparison[STATUS] == "failed" else "partial")
+    message = "; ".join(m for m in (release_row[MESSAGE], comparison[MESSAGE]) if m)
+    provenance = {name: p.provenance for name, p in params.items() if p.provenance}
+    provenance["measured_path"] = source or drone_reason
+
+    landing = mc.landing[mc.landed] if mc is not None else None
+    area = None
+    if mc is not None and not mc.area.is_empty and mc.area.geom_type == "Polygon":
+        area = np.asarray(mc.area.exterior.coords)[:, :2]
+    result = ThrowResult(
+        throw=throw.id, status=status, message=message, release_row=release_row, comparison_row=comparison,
+        provenance=provenance, measured=measured, drone_track=path.to_frame() if path is not None else None,
+        simulated=trajectory.to_frame() if trajectory is not None else None, landing=landing, landing_area=area,
+        timings=timings)
+
+    # ---- the throw's recording
+    if settings.recording:
+        clock = time.perf_counter()
+        recording = _write_throw_recording(context, throw, session, cameras, measurement, path, drone_reason, ground,
+                                           params, trajectory, measured, mc, status, message, disc)
+        timings["recording_s"] = time.perf_counter() - clock
+        result = replace(result, recording=recording)
+    timings["total_s"] = time.perf_counter() - started
+    return result
+
+
+def _write_throw_recording(context, throw, session, cameras, measurement, path, drone_reason, ground, params,
+                           trajectory, measured, mc, status, message, disc) -> str:
+    try:
+        from trackkit.recording import write_throw_recording
+        from trackkit.review import ThrowReview
+    except ImportError as exc:
+        logger.info("throw %s: no recording (%s)", throw.id, exc)
+        return f"not written: {exc}"
+    try:
+        review = ThrowReview(
+            throw=throw.id, cameras=_camera_reviews(throw, cameras, measurement, path, drone_reason, ground),
+            parameters={name: (p.value, p.uncertainty, p.provenance, p.reason) for name, p in params.items()},
+            simulated=trajectory,
+            measured_t=None if measured is None else measured["t"].to_numpy(),
+            measured_xy=None if measured is None else measured[["x", "y"]].to_numpy(),
+            landing=None if mc is None else mc.landing[mc.landed], landing_area=None if mc is None else mc.area,
+            wind_speed=throw.wind.speed, wind_direction=throw.wind.direction, disc_diameter=disc.diameter,
+            disc_name=disc.name, status=status, message=message[:2000])
+        target = context.out_dir / f"{throw.id}.rrd"
+        write_throw_recording(review, target, connect=context.settings.connect, serve=context.settings.serve)
+        return str(target)
+    except Exception as exc:  # a recording problem must not lose the throw's results
+        logger.warning("throw %s: recording not written: %s: %s", throw.id, type(exc).__name__, exc)
+        return f"not written: {type(exc).__name__}: {exc}"
+
+
+# ------------------------------------------------------------------------------------ cache
+def _cache_dir(out_dir: Path, throw_id: str) -> Path:
+    return out_dir / ".cache" / throw_id
+
+
+def _throw_key(session: Session, throw: Throw, cameras_toml: Path | None, settings: ProcessSettings) -> tuple[str, dict]:
+    parts = {
+        "format": _CACHE_FORMAT,
+        "toolkit": toolkit_version(),
+        "throw": throw.id,
+        "inputs": hash_files(throw.input_files(), session.folder),
+        "calibration": hash_files([cameras_toml], session.folder) if cameras_toml is not None else {},
+        "session_toml": hash_files([session.toml], session.folder),
+        "settings": settings.key_fields(),
+    }
+    return cache_key(parts), parts
+
+
+def _frame_to_csv(frame: pd.DataFrame | None) -> str | None:
+    return None if frame is None else frame.to_csv(index=False, float_format="%.9g")
+
+
+def _save_cache(out_dir: Path, result: ThrowResult, parts: dict) -> None:
+    folder = _cache_dir(out_dir, result.throw)
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, frame in (("measured", result.measured), ("drone_track", result.drone_track),
+                        ("simulated", result.simulated)):
+        target = folder / f"{name}.csv"
+        if frame is not None:
+            atomic_write_text(target, _frame_to_csv(frame))
+        else:
+            target.unlink(missing_ok=True)
+    document = {
+        "format": _CACHE_FORMAT, "throw": result.throw, "status": result.status, "message": result.message,
+        "release_row": result.release_row, "comparison_row": result.comparison_row, "provenance": result.provenance,
+        "landing": result.landing, "landing_area": result.landing_area, "timings": result.timings,
+        "recording": result.recording, "key_parts": parts,
+    }
+    # the key goes in last, so a crash half way leaves a cache that does not match
+    atomic_write_text(folder / "result.json", json.dumps(jsonable(document)))
+    atomic_write_text(folder / "key.txt", result.key + "\n")
+
+
+def _load_cache(out_dir: Path, throw_id: str, key: str, settings: ProcessSettings) -> ThrowResult | None:
+    folder = _cache_dir(out_dir, throw_id)
+    try:
+        if (folder / "key.txt").read_text().strip() != key:
+            return None
+        document = json.loads((folder / "result.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if document.get("format") != _CACHE_FORMAT:
+        return None
+    if settings.recording and not Path(str(document.get("recording", ""))).is_file():
+        return None
+
+    def frame(name):
+        path = folder / f"{name}.csv"
+        return pd.read_csv(path) if path.is_file() else None
+
+    def row(values):
+        return {k: (float("nan") if v is None else v) for k, v in values.items()}
+
+    landing = document.get("landing")
+    area = document.get("landing_area")
+    return ThrowResult(
+        throw=throw_id, status=document["status"], message=document["message"],
+        release_row=row(document["release_row"]), comparison_row=row(document["comparison_row"]),
+        provenance=document.get("provenance", {}), measured=frame("measured"), drone_track=frame("drone_track"),
+        simulated=frame("simulated"), landing=None if landing is None else np.asarray(landing, float),
+        landing_area=None if area is None else np.asarray(area, float), timings=document.get("timings", {}),
+        key=key, cached=True, recording=document.get("recording", ""))
+
+
+# ------------------------------------------------------------------------------------ calibration
+def _calibration(session: Session, out_dir: Path) -> tuple[Path | None, str]:
+    """cameras.toml to use (calibrating first when missing or stale) and what happened."""
+    target = session.cameras_toml
+    record_path = out_dir / ".cache" / "calibration.json"
+    if not session.document.get("cameras"):
+        return (target if target.is_file() else None), "not needed (session.toml lists no cameras)"
+    calibration_dir = session.folder / "calibration"
+    footage = sorted(p for p in calibration_dir.glob("*") if p.is_file() and p.name != target.name
+                     and not p.name.startswith(".")) if calibration_dir.is_dir() else []
+    inputs = hash_files([session.toml, *footage], session.folder)
+    stale_reason = ""
+    if not target.is_file():
+        stale_reason = "calibration/cameras.toml missing"
+    else:
+        try:
+            record = json.loads(record_path.read_text())
+        except (OSError, ValueError):
+            record = None
+        current = hash_files([target], session.folder)
+        if record is not None and record.get("cameras") == current and record.get("inputs") != inputs:
+            stale_reason = "session.toml or calibration footage changed since calibration/cameras.toml was written"
+        elif record is None and target.stat().st_mtime + 1.0 < max([session.toml.stat().st_mtime]
+                                                                    + [p.stat().st_mtime for p in footage]):
+            stale_reason = "calibration/cameras.toml is older than session.toml or the calibration footage"
+    status = "reused"
+    if stale_reason:
+        try:
+            from trackkit.calibrate import calibrate_session
+        except ImportError as exc:
+            return (target if target.is_file() else None), f"{stale_reason}; cannot calibrate ({exc})"
+        logger.info("calibrating %s: %s", session.folder, stale_reason)
+        try:
+            report = calibrate_session(session.folder, write_partial=True)
+        except ValueError as exc:
+            return (target if target.is_file() else None), f"{stale_reason}; calibration failed: {exc}"
+        failed = [f"{c.name}: {c.reason}" for c in report.cameras if c.status != "ok"]
+        status = "calibrated" + (f" (failed: {'; '.join(failed)})" if failed else "")
+        if report.output is None:
+            return None, f"calibration failed: {'; '.join(failed) or 'no camera calibrated'}"
+    if target.is_file():
+        record_path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(record_path, json.dumps({"inputs": inputs, "cameras": hash_files([target], session.folder)}))
+        return target, status
+    return None, "no calibration"
+
+
+# ------------------------------------------------------------------------------------ session
+def _worker(session_dir: Path, throw_id: str, context: _Context) -> ThrowResult:
+    session = load_session(session_dir)
+    throw = session.throw(throw_id)
+    return _run_throw(session, throw, context)
+
+
+def _run_throw(session: Session, throw: Throw, context: _Context) -> ThrowResult:
+    try:
+        return process_throw(session, throw, context)
+    except Exception as exc:  # the session goes on; the row says why
+        logger.error("throw %s failed: %s\n%s", throw.id, exc, traceback.format_exc())
+        return _fail(throw.id, f"processing failed: {type(exc).__name__}: {exc}")
+
+
+def _write_outputs(out_dir: Path, results: list[ThrowResult]) -> dict[str, Path]:
+    from trackkit.tracker_io import write_tracker
+
+    outputs: dict[str, Path] = {}
+    paths_dir = out_dir / "paths"
+    paths_dir.mkdir(parents=True, exist_ok=True)
+    release = pd.DataFrame([r.release_row for r in results], columns=list(RELEASE_COLUMNS))
+    outputs["release.csv"] = atomic_write_text(out_dir / "release.csv", release.to_csv(index=False, float_format="%.6g"))
+    comparison = pd.DataFrame([r.comparison_row for r in results],
+                              columns=list(COMPARISON_COLUMNS + COMPARISON_EXTRA_COLUMNS))
+    outputs["comparison.csv"] = atomic_write_text(out_dir / "comparison.csv",
+                                                  comparison.to_csv(index=False, float_format="%.6g"))
+    for r in results:
+        if r.measured is not None:
+            atomic_write_text(paths_dir / f"{r.throw}_measured.csv",
+                              r.measured[list(MEASURED_PATH_COLUMNS)].to_csv(index=False, float_format="%.6f"))
+            m = r.measured.dropna()
+            if len(m):
+                write_tracker(paths_dir / f"{r.throw}_measured_tracker.txt", m["t"].to_numpy(), m["x"].to_numpy(),
+                              m["y"].to_numpy(), name=f"throw_{r.throw}")
+        if r.drone_track is not None:
+            atomic_write_text(paths_dir / f"{r.throw}_drone_track.csv", r.drone_track.to_csv(index=False, float_format="%.6f"))
+        if r.simulated is not None:
+            atomic_write_text(paths_dir / f"{r.throw}_simulated.csv",
+                              r.simulated[list(SIMULATED_PATH_COLUMNS)].to_csv(index=False, float_format="%.6g"))
+        if r.landing is not None:
+            atomic_write_text(paths_dir / f"{r.throw}_landing.csv",
+                              pd.DataFrame(r.landing, columns=["x", "y"]).to_csv(index=False, float_format="%.4f"))
+        if r.landing_area is not None:
+            atomic_write_text(paths_dir / f"{r.throw}_landing_area.csv",
+                              pd.DataFrame(r.landing_area, columns=["x", "y"]).to_csv(index=False, float_format="%.4f"))
+    outputs["paths"] = paths_dir
+    return outputs
+
+
+def _session_recording(out_dir: Path, session: Session, results: list[ThrowResult], settings: ProcessSettings) -> str:
+    try:
+        from trackkit.recording import write_session_recording
+        from trackkit.review import ThrowReview
+    except ImportError as exc:
+        logger.info("no session recording (%s)", exc)
+        return ""
+    reviews = []
+    for r in results:
+        simulated = None
+        try:
+            from trackkit.review import SimulatedPath
+
+            if r.simulated is not None:
+                frame = r.simulated
+                n = len(frame)
+                simulated = SimulatedPath(
+                    t=frame["t"], position=frame[["x", "y", "z"]], velocity=frame[["vx", "vy", "vz"]],
+                    body_axes=np.broadcast_to(np.eye(3), (n, 3, 3)), alpha=frame["alpha"], roll=frame["phi"],
+                    roll_rate=frame["roll_rate"], lift=frame["lift"], drag=frame["drag"])
+            m = r.measured.dropna() if r.measured is not None else None
+            reviews.append(ThrowReview(
+                throw=r.throw, parameters={name: (float(r.release_row[name]), float(r.release_row[uncertainty_column(name)]),
+                                                  r.provenance.get(name, ""), "") for name in RELEASE_PARAMETERS},
+                simulated=simulated, measured_t=None if m is None else m["t"].to_numpy(),
+                measured_xy=None if m is None else m[["x", "y"]].to_numpy(), landing=r.landing,
+                landing_area=r.landing_area, wind_speed=session.wind.speed, wind_direction=session.wind.direction,
+                status=r.status, message=r.message[:2000]))
+        except (TypeError, ValueError) as exc:
+            logger.warning("throw %s left out of the session recording: %s", r.throw, exc)
+    if not reviews:
+        return ""
+    try:
+        target = out_dir / "session.rrd"
+        write_session_recording(reviews, target, connect=settings.connect, serve=settings.serve)
+        return str(target)
+    except Exception as exc:
+        logger.warning("session recording not written: %s: %s", type(exc).__name__, exc)
+        return ""
+
+
+def process_session(session_dir: str | Path, out_dir: str | Path, *, throws: Sequence[str] | None = None,
+                    settings: ProcessSettings = ProcessSettings()) -> ProcessResult:
+    """Process every throw (or ``throws``) of a session folder into ``out_dir``.
+
+    Parameters
+    ----------
+    session_dir : str or os.PathLike
+        Session folder (``session.toml``, ``calibration/``, ``throws/``); calibrated first when
+        ``calibration/cameras.toml`` is missing or stale.
+    out_dir : str or os.PathLike
+        Output folder (created).
+    throws : sequence of str, optional
+        Throw ids (``["1", "3"]`` matches ``01`` and ``03``); all when None.
+    settings : ProcessSettings
+
+    Returns
+    -------
+    ProcessResult
+
+    Raises
+    ------
+    ValueError
+        A missing or malformed session.toml, or an unknown throw id. Problems with one throw or
+        one camera do not raise: that throw's rows say why.
+    """
+    started = time.perf_counter()
+    if not isinstance(settings, ProcessSettings):
+        raise TypeError(f"settings: expected ProcessSettings, got {type(settings).__name__}")
+    session_dir = Path(session_dir)
+    out_dir = Path(out_dir)
+    session = load_session(session_dir)
+    selected = select_throws(session, list(throws) if throws is not None else None)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cameras_toml, calibration = _calibration(session, out_dir)
+    logger.info("session %s: %d throws, calibration %s", session.name, len(selected), calibration)
+
+    keys = {}
+    results: dict[str, ThrowResult] = {}
+    todo = []
+    for index, throw in enumerate(selected):
+        key, parts = _throw_key(session, throw, cameras_toml, settings)
+        keys[throw.id] = (key, parts)
+        cached = None if settings.force else _load_cache(out_dir, throw.id, key, settings)
+        if cached is not None:
+            logger.info("throw %s: reusing cached results (key %s)", throw.id, key[:12])
+            results[throw.id] = cached
+        else:
+            todo.append((session.throws.index(throw), throw))
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(todo), desc="throws", unit="throw", disable=None if settings.progress else True)
+    contexts = {throw.id: _Context(session.folder, out_dir, cameras_toml, settings, index) for index, throw in todo}
+    try:
+        if settings.jobs > 1 and len(todo) > 1:
+            # spawn: the parent has run PyAV/OpenCV threads (calibration), which fork does not survive
+            pool = futures.ProcessPoolExecutor(max_workers=min(settings.jobs, len(todo)),
+                                               mp_context=multiprocessing.get_context("spawn"))
+            with pool:
+                jobs = {pool.submit(_worker, session.folder, throw.id, contexts[throw.id]): throw for _, throw in todo}
+                for job in futures.as_completed(jobs):
+                    throw = jobs[job]
+                    try:
+                        result = job.result()
+                    except Exception as exc:  # a crashed worker loses only its throw
+                        result = _fail(throw.id, f"worker failed: {type(exc).__name__}: {exc}")
+                    results[throw.id] = _finish(out_dir, result, keys[throw.id])
+                    bar.update(1)
+        else:
+            for _, throw in todo:
+                results[throw.id] = _finish(out_dir, _run_throw(session, throw, contexts[throw.id]), keys[throw.id])
+                bar.update(1)
+    finally:
+        bar.close()
+
+    ordered = [results[t.id] for t in selected]
+    outputs = _write_outputs(out_dir, ordered)
+    try:
+        from trackkit.summary import write_summary
+
+        outputs["summary.png"] = write_summary(out_dir / "summary.png", ordered, session=session)
+    except Exception as exc:  # the figure is a convenience; the tables are written
+        logger.warning("summary.png not written: %s: %s", type(exc).__name__, exc)
+    if settings.recording:
+        for r in ordered:
+            if r.recording and Path(r.recording).is_file():
+                outputs[f"{r.throw}.rrd"] = Path(r.recording)
+        session_rrd = _session_recording(out_dir, session, ordered, settings)
+        if session_rrd:
+            outputs["session.rrd"] = Path(session_rrd)
+    seconds = time.perf_counter() - started
+    manifest = {
+        "command": "trackkit process",
+        "session": str(session.folder), "session_name": session.name, "out": str(out_dir),
+        "calibration": {"status": calibration, "file": str(cameras_toml) if cameras_toml else None,
+                        "sha256": hash_files([cameras_toml], session.folder) if cameras_toml else {}},
+        "settings": {**settings.key_fields(), "jobs": settings.jobs, "force": settings.force},
+        "throws": [{"throw": r.throw, "status": r.status, "message": r.message, "cached": r.cached, "key": r.key,
+                    "inputs": keys[r.throw][1]["inputs"], "provenance": r.provenance, "timings": r.timings,
+                    "recording": r.recording} for r in ordered],
+        "outputs": {name: str(path) for name, path in outputs.items()},
+        "seconds": seconds,
+    }
+    outputs["manifest.json"] = write_manifest(out_dir, manifest)
+    return ProcessResult(session=session.folder, out_dir=out_dir, throws=tuple(ordered), outputs=outputs,
+                         calibration=calibration, seconds=seconds)
+
+
+def _finish(out_dir: Path, result: ThrowResult, key_parts: tuple[str, dict]) -> ThrowResult:
+    key, parts = key_parts
+    result = replace(result, key=key)
+    if result.status != "failed" or "processing failed" not in result.message:
+        try:
+            _save_cache(out_dir, result, parts)
+        except OSError as exc:
+            logger.warning("throw %s: cache not written: %s", result.throw, exc)
+    return result
