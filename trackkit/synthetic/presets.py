@@ -122,7 +122,7 @@ PRESETS: dict[str, RenderPreset] = {
                         readout=None, lead=(0.5, 0.65), tail=(0.4, 0.5), noise=2.0),
         drone=CameraMode(size=(1280, 720), fps=30.0, bitrate=4_000_000, exposure=1 / 500,
                          readout=None, lead=(0.4, 0.8), tail=(0.4, 0.7), noise=1.5),
-        supersample=3, motion_samples=4, x264_preset="veryfast", calibration_poses=24, calibration_hold=2,
+        supersample=3, motion_samples=4, x264_preset="superfast", calibration_poses=20, calibration_hold=1,
     ),
     "tiny": RenderPreset(
         name="tiny",
@@ -130,7 +130,7 @@ PRESETS: dict[str, RenderPreset] = {
                         readout=None, lead=(0.35, 0.4), tail=(0.15, 0.2), noise=2.0),
         drone=CameraMode(size=(480, 270), fps=30.0, bitrate=1_000_000, exposure=1 / 500,
                          readout=None, lead=(0.2, 0.3), tail=(0.1, 0.2), noise=1.5),
-        supersample=2, motion_samples=2, x264_preset="ultrafast", calibration_poses=12, calibration_hold=1,
+        supersample=2, motion_samples=2, x264_preset="superfast", calibration_poses=12, calibration_hold=1,
     ),
 }
 

@@ -34,8 +34,8 @@ from trackkit.synthetic.scene import Scene, cone_mesh
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["NearView", "CameraEffects", "CapsuleLayer", "FrameTruth", "render_near_clip", "render_drone_clip",
-           "pixel_grid_rays"]
+__all__ = ["NearView", "DroneGround", "CameraEffects", "CapsuleLayer", "FrameTruth", "render_near_clip",
+           "render_drone_clip", "pixel_grid_rays"]
 
 _CONE_SS = 2
 
@@ -469,6 +469,51 @@ def render_near_clip(
             body_depth.reshape(-1)[touched] = np.inf
         in_image = bool(np.all(np.isfinite(pixel)) and camera.in_image(pixel[None])[0])
         yield effects.apply(frame, pts), FrameTruth(k, pts, t_disc, centre, pixel, in_image, fraction, phase)
+
+
+class DroneGround:
+    """The field seen by a moving drone: a top-view texture re-mapped through each pose.
+
+    Per frame this is one homography from the ideal image plane to the texture, applied to the
+    camera's cached normalized pixel grid (:func:`calibration.synthetic.normalized_grid`, so the
+    lens model is exactly the camera's), and one ``cv2.remap`` from the texture's pyramid level
+    that matches the ground footprint of a pixel. It is the same mapping as
+    :func:`calibration.synthetic.render_ground_frame`, in float32 with the level chosen once,
+    which makes a 720p frame about five times cheaper (the drone writes hundreds per throw).
+
+    Parameters
+    ----------
+    scene : calibration.synthetic.GroundScene
+        BGR texture, its square extent and the cones.
+    camera : calibration.Camera
+        The drone camera (intrinsics and a typical pose: the pyramid level is chosen from it).
+    """
+
+    def __init__(self, scene, camera: Camera) -> None:
+        from calibration.synthetic import normalized_grid
+
+        self.scene = scene
+        x_min, y_min, size = scene.extent
+        n = scene.texture.shape[0]
+        s = n / size
+        self.to_texture = np.array([[s, 0.0, -x_min * s - 0.5], [0.0, -s, (y_min + size) * s - 0.5], [0.0, 0.0, 1.0]])
+        footprint = camera.center[2] / camera.K[0, 0] * s  # texels per image pixel
+        level = int(np.clip(np.floor(np.log2(max(footprint, 1.0))), 0, 6))
+        texture = scene.texture
+        for _ in range(level):
+            texture = cv2.pyrDown(texture)
+        self.level = level
+        self.texture = texture
+        self.grid = normalized_grid(camera).astype(np.float32)
+
+    def render(self, camera: Camera) -> np.ndarray:
+        """BGR uint8 image of the ground through ``camera``."""
+        plane_to_camera = np.column_stack([camera.R[:, 0], camera.R[:, 1], camera.tvec])
+        scale = np.diag([2.0 ** -self.level, 2.0 ** -self.level, 1.0])
+        # pyrDown centres texel i of a level on texel 2 i of the level below
+        M = scale @ self.to_texture @ np.linalg.inv(plane_to_camera)
+        maps = cv2.perspectiveTransform(self.grid, M)
+        return cv2.remap(self.texture, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
 def _soft_blob(frame: np.ndarray, centre: np.ndarray, radius: float, opacity: float) -> None:

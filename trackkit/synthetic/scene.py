@@ -21,9 +21,9 @@ logger = logging.getLogger(__name__)
 
 __all__ = ["Scene", "cone_mesh", "CONE_HEIGHT", "CONE_RADIUS"]
 
-#: Ground control cone: height and base radius, m.
-CONE_HEIGHT = 0.30
-CONE_RADIUS = 0.13
+#: Ground control cone (a 45 cm traffic cone): height and base radius, m.
+CONE_HEIGHT = 0.45
+CONE_RADIUS = 0.19
 _CONE_COLOUR = np.array([245.0, 105.0, 25.0])
 _TILE = 256
 _SKY_HEIGHT = 1500.0  # m, cloud layer
@@ -354,23 +354,24 @@ class Scene:
 
         Returns
         -------
-        ndarray, shape (rows, cols, 3), float32, 0-255
-            Row ``i`` is at ``y = y_range[1] - (i + 0.5) * resolution`` (north up), column
+        ndarray, shape (rows, cols, 3), uint8 RGB
+            Row ``i`` is at ``y = y_range[1] - (i + 0.5) * resolution`` (+y up), column
             ``j`` at ``x = x_range[0] + (j + 0.5) * resolution``.
         """
         cols = int(math.ceil((x_range[1] - x_range[0]) / resolution))
         rows = int(math.ceil((y_range[1] - y_range[0]) / resolution))
         xs = x_range[0] + (np.arange(cols, dtype=np.float32) + 0.5) * resolution
         ys = y_range[1] - (np.arange(rows, dtype=np.float32) + 0.5) * resolution
-        out = np.empty((rows, cols, 3), dtype=np.float32)
+        out = np.empty((rows, cols, 3), dtype=np.uint8)
         lit = 0.55 + 0.45 * max(self.sun[2], 0.0)
         band = max(1, (1 << 20) // cols)
         for r0 in range(0, rows, band):
             r1 = min(rows, r0 + band)
             gx, gy = np.meshgrid(xs, ys[r0:r1])
-            out[r0:r1] = (self.ground_colour(gx.ravel(), gy.ravel(), resolution) * lit).reshape(r1 - r0, cols, 3)
+            colour = self.ground_colour(gx.ravel(), gy.ravel(), resolution) * lit
+            out[r0:r1] = np.clip(np.rint(colour), 0, 255).astype(np.uint8).reshape(r1 - r0, cols, 3)
         # cones seen from above: a lit cone with its shadow cast away from the sun
-        shadow_dir = -self.sun[:2] / max(np.hypot(*self.sun[:2]), 1e-6)
+        shadow_dir = -self.sun[:2] / max(float(np.hypot(*self.sun[:2])), 1e-6)
         shadow_len = CONE_HEIGHT / max(math.tan(math.asin(self.sun[2])), 0.2)
         for cx, cy in self.cones:
             j = (cx - x_range[0]) / resolution - 0.5
@@ -380,9 +381,9 @@ class Scene:
             r = CONE_RADIUS / resolution
             sj = j + shadow_dir[0] * shadow_len / resolution
             si = i - shadow_dir[1] * shadow_len / resolution
-            _soft_disc(out, sj, si, r * 0.9, np.array([0, 0, 0], np.float32), 0.45)
-            _soft_disc(out, j, i, r, _CONE_COLOUR.astype(np.float32) * (0.6 + 0.4 * lit), 1.0)
-            _soft_disc(out, j, i, r * 0.35, np.array([255, 160, 80], np.float32), 0.8)
+            _soft_disc(out, sj, si, r * 0.8, np.array([0, 0, 0], np.float32), 0.4)
+            _soft_disc(out, j, i, r, _CONE_COLOUR.astype(np.float32) * (0.75 + 0.25 * lit), 1.0)
+            _soft_disc(out, j, i, r * 0.3, np.array([255, 175, 110], np.float32), 0.7)
         return out
 
 
@@ -397,4 +398,5 @@ def _soft_disc(image: np.ndarray, cx: float, cy: float, radius: float, colour: n
     ii, jj = np.mgrid[i0:i1, j0:j1]
     dist = np.hypot(ii - cy, jj - cx)
     alpha = (np.clip(radius + 0.5 - dist, 0.0, 1.0) * opacity)[..., None]
-    image[i0:i1, j0:j1] = image[i0:i1, j0:j1] * (1 - alpha) + colour[None, None, :] * alpha
+    patch = image[i0:i1, j0:j1].astype(np.float32) * (1 - alpha) + colour[None, None, :] * alpha
+    image[i0:i1, j0:j1] = np.clip(np.rint(patch), 0, 255).astype(image.dtype)
