@@ -275,3 +275,20 @@ def test_presets_validate():
         aero.PRESETS["smoke"].with_(window=10_000)
     with pytest.raises(ValueError, match="preset"):
         aero.get_preset("medium")
+
+
+def test_parallel_case_decomposes_and_restores_fields(tmp_path):
+    from trackkit.aero.run import _restore_fields, _steps
+
+    sweep = aero.write_case(ellipsoid_stl(tmp_path / "d.stl"), tmp_path / "s", preset="smoke",
+                            alphas=[0], ranks=2)
+    text = (sweep.case_dir(0) / "system" / "decomposeParDict").read_text()
+    assert re.search(r"numberOfSubdomains 2;", text) and re.search(r"method\s+simple;", text)
+    names = [name for name, _ in _steps(2)]
+    assert names.index("decomposePar") < names.index("snappyHexMesh") < names.index("simpleFoam")
+    assert dict(_steps(2))["simpleFoam"] == ["mpirun", "-np", "2", "simpleFoam", "-parallel"]
+    for i in range(2):
+        (sweep.case_dir(0) / f"processor{i}" / "0").mkdir(parents=True)
+    _restore_fields(sweep.case_dir(0))
+    u = (sweep.case_dir(0) / "processor1" / "0" / "U").read_text()
+    assert "disc" in u and '"proc.*"' in u

@@ -98,3 +98,8 @@ def test_smoke_collect_and_fly(smoke_sweep, tmp_path):
                                              nose=0.0, yaw=-31.6)
     flight = simulate(disc, release, Wind.from_degrees(4.8, 0.0))
     assert math.isfinite(flight.length) and 10.0 < flight.length < 200.0
+    # and the project's CLI flies the file as it is
+    from trackkit.cli import main
+
+    assert main(["simulate", "--disc", str(disc_file), "--speed", "24.7", "--spin", "138",
+                 "--pitch", "15.5", "--roll", "21.8", "--yaw", "-31.6", "--json"]) == 0

@@ -225,6 +225,20 @@ def _clear_solution(case: Path) -> None:
             shutil.rmtree(folder)
 
 
+def _restore_fields(case: Path) -> None:
+    """Give every processor the initial fields of the snapped mesh.
+
+    decomposePar ran on the background mesh, whose fields know no ``disc`` patch; the case's own
+    ``0/`` fields name every patch (and ``proc.*``), so a copy of them fits the snapped mesh.
+    """
+    for processor in sorted(case.glob("processor*")):
+        target = processor / "0"
+        target.mkdir(exist_ok=True)
+        for source in (case / "0").iterdir():
+            if source.is_file():
+                shutil.copy2(source, target / source.name)
+
+
 def run_angle(case: str | os.PathLike, preset: Preset, ranks: int = 1,
               settings: RunSettings = RunSettings()) -> AngleResult:
     """Mesh and solve one angle's case, resuming where it stopped.
@@ -274,6 +288,8 @@ def run_angle(case: str | os.PathLike, preset: Preset, ranks: int = 1,
             logger.warning("%s: %s", case.name, error)
             _write_state(case, state=state, message=error, wall_time=time.monotonic() - start)
             return analyse_case(case, preset)
+        if name == "snappyHexMesh" and ranks > 1:
+            _restore_fields(case)
     _write_state(case, state="finished", message="", wall_time=time.monotonic() - start)
     result = analyse_case(case, preset)
     logger.info("%s: %s after %d iterations: Cl %.4f Cd %.4f Cm %.4f %s", case.name, result.status,
