@@ -292,3 +292,17 @@ def test_parallel_case_decomposes_and_restores_fields(tmp_path):
     _restore_fields(sweep.case_dir(0))
     u = (sweep.case_dir(0) / "processor1" / "0" / "U").read_text()
     assert "disc" in u and '"proc.*"' in u
+
+
+def test_cli_sweep_of_two_discs_reports_each(tmp_path, monkeypatch, capsys):
+    a = ellipsoid_stl(tmp_path / "a.stl")
+    b = ellipsoid_stl(tmp_path / "b.stl", inward=False)
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    code = aero.cli_main(["sweep", str(a), str(b), "--out", str(tmp_path / "runs"), "--preset", "smoke",
+                          "--alphas", "0,10", "--fill", "dd2"])
+    assert code == 1
+    captured = capsys.readouterr()
+    assert captured.out.count("failed") == 4
+    assert "a: not collected" in captured.err and "b: not collected" in captured.err
+    assert (tmp_path / "runs" / "a" / "report.md").is_file()
+    assert (tmp_path / "runs" / "b" / "alpha+010.0" / "system" / "controlDict").is_file()
