@@ -56,7 +56,7 @@ class RunSettings:
     poll : float
         Seconds between looks at a running solver's coefficients.
     force : bool
-        Run even angles that already converged (from their last written iteration).
+        Solve every angle again from iteration 0, converged ones included (the mesh is kept).
     """
 
     nice: int = 0
@@ -278,7 +278,7 @@ def run_angle(case: str | os.PathLike, preset: Preset, ranks: int = 1,
             continue
         if name != "simpleFoam":
             redo = True  # every step after a re-run one must run again
-        elif redo:
+        elif redo or settings.force:
             _clear_solution(case)
         logger.info("%s: %s", case.name, name)
         error = _run_tool(case, name, command, settings, preset)
