@@ -306,3 +306,16 @@ def test_cli_sweep_of_two_discs_reports_each(tmp_path, monkeypatch, capsys):
     assert "a: not collected" in captured.err and "b: not collected" in captured.err
     assert (tmp_path / "runs" / "a" / "report.md").is_file()
     assert (tmp_path / "runs" / "b" / "alpha+010.0" / "system" / "controlDict").is_file()
+
+
+def test_clear_solution_keeps_mesh_and_initial_fields(tmp_path):
+    from trackkit.aero.run import _clear_solution
+
+    case = tmp_path / "c"
+    for folder in ("0", "250", "500", "constant/polyMesh", "processor0/0", "processor0/250",
+                   "processor0/constant/polyMesh", "postProcessing/forceCoeffs/0"):
+        (case / folder).mkdir(parents=True)
+    _clear_solution(case)
+    left = sorted(str(p.relative_to(case)) for p in case.rglob("*") if p.is_dir())
+    assert left == ["0", "constant", "constant/polyMesh", "processor0", "processor0/0",
+                    "processor0/constant", "processor0/constant/polyMesh"]

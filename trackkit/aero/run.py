@@ -212,17 +212,22 @@ def _run_tool(case: Path, name: str, command: list[str], settings: RunSettings,
 
 
 def _clear_solution(case: Path) -> None:
-    """Remove solver output so that a re-meshed case starts from iteration 0."""
-    for entry in case.iterdir():
-        if entry.is_dir() and entry.name != "0":
-            try:
-                if float(entry.name) > 0:
-                    shutil.rmtree(entry)
-            except ValueError:
-                pass
-    for folder in (case / "postProcessing", *case.glob("processor*")):
-        if folder.is_dir():
-            shutil.rmtree(folder)
+    """Remove solver output (time folders after 0, in the case and in each processor folder,
+    and postProcessing) so that the solver starts again from iteration 0 on the same mesh."""
+    for folder in (case, *sorted(case.glob("processor*"))):
+        for entry in folder.iterdir():
+            if entry.is_dir() and _is_time(entry.name) and float(entry.name) > 0:
+                shutil.rmtree(entry)
+    if (case / "postProcessing").is_dir():
+        shutil.rmtree(case / "postProcessing")
+
+
+def _is_time(name: str) -> bool:
+    try:
+        float(name)
+    except ValueError:
+        return False
+    return True
 
 
 def _restore_fields(case: Path) -> None:
