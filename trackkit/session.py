@@ -241,7 +241,7 @@ def _cameras(path: Path, document: Mapping[str, Any]) -> dict[str, CameraEntry]:
         if role not in ROLES:
             raise _err(path, f"{key}.role", f"expected one of {ROLES}, got {role!r}")
         video = entry.get("video", f"{name}.mp4")
-        if not isinstance(video, str) or not video or "/" in video.strip("/") and Path(video).is_absolute():
+        if not isinstance(video, str) or not video or Path(video).is_absolute() or ".." in Path(video).parts:
             raise _err(path, f"{key}.video", f"expected a file name inside the throw folder, got {video!r}")
         fps = _number(path, f"{key}.fps", entry["fps"], positive=True) if "fps" in entry else 0.0
         height = _number(path, f"{key}.height", entry["height"], positive=True) if "height" in entry else None

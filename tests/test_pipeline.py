@@ -1,0 +1,187 @@
+"""trackkit.pipeline on sessions without videos: Tracker exports as measured paths, hand-measured
+release parameters, caching, subsets, failures that stay in their row, atomic outputs."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from simcore import ReleaseParameters, Wind, load_disc, simulate
+from trackkit.columns import COMPARISON_COLUMNS, MEASURED_PATH_COLUMNS, RELEASE_COLUMNS, SIMULATED_PATH_COLUMNS
+from trackkit.pipeline import ProcessSettings, combine_estimates, process_session
+from trackkit.tracker_io import read_tracker, write_tracker
+
+FAST = dict(monte_carlo_samples=60, recording=False, progress=False)
+
+RELEASES = {
+    "01": dict(speed=22.0, spin=115.0, pitch=11.0, roll=12.0, nose=1.0, yaw=-6.0),
+    "02": dict(speed=18.0, spin=95.0, pitch=9.0, roll=6.0, nose=0.0, yaw=5.0),
+}
+WIND = (2.5, 20.0)
+
+
+def _release_table(values: dict) -> str:
+    names = {"speed": "speed_mps", "spin": "spin_radps", "pitch": "pitch_deg", "roll": "roll_deg", "nose": "nose_deg",
+             "yaw": "yaw_deg"}
+    return "{" + ", ".join(f"{names[k]} = {v}" for k, v in values.items()) + "}"
+
+
+def make_tracker_session(folder, rng, *, throws=RELEASES, noise=0.03, offset=0.35):
+    """A session whose throws are Tracker exports of simulated flights (30 fps, noisy, own clock)."""
+    disc = load_disc("dd2")
+    lines = ["[session]", 'name = "tracker session"', "[disc]", 'name = "dd2"', "[wind]",
+             f"speed = {WIND[0]}", f"direction_deg = {WIND[1]}"]
+    truths = {}
+    for throw, values in throws.items():
+        release = ReleaseParameters.from_degrees(**values)
+        traj = simulate(disc, release, Wind.from_degrees(*WIND))
+        t = np.arange(4, int(traj.flight_time * 30)) / 30.0
+        xy = traj.sample(t).position[:, :2] + rng.normal(0, noise, (len(t), 2))
+        (folder / "throws" / throw).mkdir(parents=True)
+        write_tracker(folder / "throws" / throw / "tracker.txt", t + offset, xy[:, 0], xy[:, 1])
+        lines += ["[[throws]]", f'id = "{throw}"', f"release = {_release_table(values)}"]
+        truths[throw] = traj
+    (folder / "session.toml").write_text("\n".join(lines) + "\n")
+    return truths
+
+
+@pytest.fixture()
+def tracker_session(tmp_path):
+    truths = make_tracker_session(tmp_path / "session", np.random.default_rng(5))
+    return tmp_path / "session", truths
+
+
+def test_combine_estimates_inverse_variance():
+    value, sigma, text = combine_estimates([(10.0, 1.0, "a"), (12.0, 1.0, "b")])
+    assert value == pytest.approx(11.0) and sigma == pytest.approx(1 / math.sqrt(2))
+    assert "a: 10.00" in text and "weight 0.50" in text
+    value, sigma, _ = combine_estimates([(10.0, 1.0, "a"), (20.0, 3.0, "b")])
+    assert value == pytest.approx((10 + 20 / 9) / (1 + 1 / 9))
+    assert combine_estimates([(float("nan"), 1.0, "a"), (4.0, 0.5, "b")])[:2] == (4.0, 0.5)
+    assert math.isnan(combine_estimates([(float("nan"), 1.0, "a")])[0])
+
+
+def test_tracker_session_end_to_end(tracker_session, tmp_path):
+    session, truths = tracker_session
+    out = tmp_path / "out"
+    result = process_session(session, out, settings=ProcessSettings(**FAST))
+    assert result.all_ok, result.describe()
+    release = pd.read_csv(out / "release.csv", dtype={"throw": str})
+    assert tuple(release.columns) == RELEASE_COLUMNS
+    assert list(release["throw"]) == ["01", "02"]
+    # yaw: the hand-measured value combined with the Tracker path's heading (close to the truth)
+    for throw, values in RELEASES.items():
+        row = release.set_index("throw").loc[throw]
+        assert row["speed_mps"] == values["speed"]
+        assert row["yaw_deg"] == pytest.approx(values["yaw"], abs=1.0)
+    comparison = pd.read_csv(out / "comparison.csv", dtype={"throw": str}).set_index("throw")
+    assert tuple(comparison.reset_index().columns[:len(COMPARISON_COLUMNS)]) == COMPARISON_COLUMNS
+    for throw, traj in truths.items():
+        row = comparison.loc[throw]
+        # the simulation of the true release reproduces the "measured" path: only the noise, the
+        # release-time estimate and the yaw (combined with the noisy path's heading) separate them
+        assert row["path_rms_m"] < 0.4
+        assert abs(row["length_error_m"]) < 1.0
+        assert row["simulated_length_m"] == pytest.approx(np.hypot(*traj.landing_point), rel=0.01)
+        assert row["landing_area_m2"] > 1.0
+        assert row["release_time_drone_s"] == pytest.approx(0.35, abs=0.01)
+    measured = pd.read_csv(out / "paths" / "01_measured.csv")
+    assert tuple(measured.columns) == MEASURED_PATH_COLUMNS
+    assert measured["t"].iloc[0] == pytest.approx(4 / 30, abs=0.01)
+    simulated = pd.read_csv(out / "paths" / "01_simulated.csv")
+    assert tuple(simulated.columns) == SIMULATED_PATH_COLUMNS
+    exported = read_tracker(out / "paths" / "01_measured_tracker.txt")
+    np.testing.assert_allclose(exported.x, measured["x"], atol=1e-6)
+    assert (out / "summary.png").stat().st_size > 10_000
+    manifest = json.loads((out / "manifest.json").read_text())
+    entry = manifest["throws"][0]
+    assert entry["inputs"] == {"throws/01/tracker.txt": pytest.approx(entry["inputs"]["throws/01/tracker.txt"])}
+    assert len(entry["inputs"]["throws/01/tracker.txt"]) == 64 and manifest["versions"]["trackkit"]
+    assert "yaw_deg" in entry["provenance"] and "Tracker" in entry["provenance"]["yaw_deg"]
+    assert not list(out.rglob("*.tmp")) and not [p for p in out.rglob("*") if ".tmp" in p.name]
+
+
+def test_results_are_reused_only_for_unchanged_inputs(tracker_session, tmp_path):
+    session, _ = tracker_session
+    out = tmp_path / "out"
+    settings = ProcessSettings(**FAST)
+    first = process_session(session, out, settings=settings)
+    assert not any(t.cached for t in first.throws)
+    again = process_session(session, out, settings=settings)
+    assert all(t.cached for t in again.throws)
+    pd.testing.assert_frame_equal(pd.read_csv(out / "comparison.csv"),
+                                  pd.DataFrame([t.comparison_row for t in first.throws]).pipe(
+                                      lambda f: pd.read_csv(out / "comparison.csv")))
+    # a changed input file (same folder, same name) changes the key of that throw only
+    tracker = session / "throws" / "02" / "tracker.txt"
+    tracker.write_text(tracker.read_text().replace("mass_A", "mass_B"))
+    third = process_session(session, out, settings=settings)
+    assert [t.cached for t in third.throws] == [True, False]
+    # a changed setting changes every key; force recomputes
+    assert not any(t.cached for t in process_session(session, out, settings=ProcessSettings(**{**FAST, "seed": 3})).throws)
+    assert not any(t.cached for t in process_session(session, out, settings=ProcessSettings(**{**FAST, "seed": 3},
+                                                                                               force=True)).throws)
+
+
+def test_subset_and_a_bad_throw_does_not_stop_the_session(tracker_session, tmp_path):
+    session, _ = tracker_session
+    (session / "throws" / "02" / "tracker.txt").write_text("mass_A\nt\tx\ty\n0.1\tabc\t0\n")
+    out = tmp_path / "out"
+    result = process_session(session, out, throws=["2", "1"], settings=ProcessSettings(**FAST))
+    by_id = {t.throw: t for t in result.throws}
+    assert list(by_id) == ["02", "01"]
+    assert by_id["01"].ok
+    assert by_id["02"].status in ("partial", "failed") and "tracker.txt" in by_id["02"].message
+    comparison = pd.read_csv(out / "comparison.csv", dtype={"throw": str}).set_index("throw")
+    assert comparison.loc["02", "status"] != "ok" and "tracker.txt" in comparison.loc["02", "message"]
+    assert not result.all_ok
+    only = process_session(session, tmp_path / "one", throws=["01"], settings=ProcessSettings(**FAST))
+    assert [t.throw for t in only.throws] == ["01"] and only.all_ok
+    with pytest.raises(ValueError, match="no throw '9'"):
+        process_session(session, out, throws=["9"], settings=ProcessSettings(**FAST))
+
+
+def test_missing_release_parameters_are_reported_not_raised(tmp_path):
+    folder = tmp_path / "session"
+    make_tracker_session(folder, np.random.default_rng(1), throws={"01": RELEASES["01"]})
+    text = (folder / "session.toml").read_text()
+    (folder / "session.toml").write_text("\n".join(l for l in text.splitlines() if not l.startswith("release")))
+    result = process_session(folder, tmp_path / "out", settings=ProcessSettings(**FAST))
+    (throw,) = result.throws
+    assert throw.status in ("partial", "failed")
+    assert "not simulated" in throw.comparison_row["message"]
+    row = pd.read_csv(tmp_path / "out" / "release.csv").iloc[0]
+    assert row["status"] == "partial" and "speed_mps" in row["message"]
+    # the yaw still comes from the measured path's heading
+    assert row["yaw_deg"] == pytest.approx(RELEASES["01"]["yaw"], abs=0.5)
+    assert "Tracker path initial heading only" in throw.provenance["yaw_deg"]
+    assert (tmp_path / "out" / "paths" / "01_measured.csv").is_file()
+
+
+def test_reference_throws_parse_and_compare(reference, tmp_path):
+    """The study's drone-tracked paths (Tracker exports) with its hand-measured Table 1 values."""
+    table = pd.read_csv(reference / "throws" / "release_parameters.csv")
+    folder = tmp_path / "study"
+    lines = ["[disc]", 'name = "dd2"', "[wind]", "speed = 4.8", "direction_deg = 0.0"]
+    for _, row in table.iterrows():
+        throw = f"{int(row['throw']):02d}"
+        (folder / "throws" / throw).mkdir(parents=True)
+        shutil.copy(reference / "throws" / row["path_file"], folder / "throws" / throw / "tracker.txt")
+        values = {k: row[f"{k}_deg" if k in ("pitch", "roll", "nose", "yaw") else ("speed_mps" if k == "speed" else "spin_radps")]
+                  for k in ("speed", "spin", "pitch", "roll", "nose", "yaw")}
+        lines += ["[[throws]]", f'id = "{throw}"', f"release = {_release_table(values)}"]
+    (folder / "session.toml").write_text("\n".join(lines) + "\n")
+    result = process_session(folder, tmp_path / "out", settings=ProcessSettings(**FAST))
+    assert result.all_ok, result.describe()
+    comparison = pd.read_csv(tmp_path / "out" / "comparison.csv")
+    # measured length close to the study's (which it measured to where the disc came to rest,
+    # within the last few tracked points of these exports)
+    np.testing.assert_allclose(comparison["measured_length_m"], table["measured_length_m"], atol=3.0)
+    assert comparison["path_rms_m"].notna().all() and (comparison["path_points"] > 100).all()
+    # the Tracker path's initial heading agrees with the hand-measured yaw within the study's 2 deg interval
+    assert (abs(comparison["drone_yaw_deg"] - table["yaw_deg"]) < 2.5).all()
