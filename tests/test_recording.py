@@ -8,6 +8,7 @@ release at a known time of each video's own clock, detections from the truth) is
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import defaultdict
 from pathlib import Path
@@ -167,8 +168,8 @@ def test_video_frames_sit_at_video_time_minus_that_cameras_release(throw):
         assert source_pts[at_zero] == pytest.approx(release_frame_pts, abs=1e-6)
         assert np.all(np.diff(np.array(stamps).ravel()) > 0)
         if role != "drone":
-            assert min(times) == pytest.approx(-0.5, abs=1.0 / SMALL["near_fps"])
-            assert max(times) <= 1.0
+            assert min(times) == pytest.approx(-0.4, abs=1.0 / SMALL["near_fps"])
+            assert max(times) <= 0.8
         _, blob = rec.column(f"/world/cameras/{role}/video", "AssetVideo:blob")
         assert len(blob[0][0]) == copy.stat().st_size
 
@@ -300,6 +301,24 @@ def test_unreadable_video_is_reported_not_raised(tmp_path):
     assert "/world/cameras/ground/video" not in rec.entities
 
 
+def test_a_ready_review_copy_is_logged_as_it_is(throw, tmp_path):
+    synthetic, out, _ = throw
+    ready = out.path.parent / "review" / "01_side_review.mp4"
+    side = synthetic.review.camera("side")
+    camera = CameraReview(role="side", camera=side.camera, video=side.video, release_time=side.release_time,
+                          release_frame=side.release_frame, frames=side.frames, pts=side.pts,
+                          centre=side.centre, axes=side.axes, angle=side.angle, found=side.found,
+                          review_video=ready)
+    result = recording.write_throw_recording(ThrowReview(throw="06", cameras=[camera]), tmp_path / "06.rrd",
+                                             review_dir=tmp_path / "copies")
+    assert not list((tmp_path / "copies").glob("*.mp4"))          # nothing transcoded
+    rec = Recording(result.path)
+    _, blob = rec.column("/world/cameras/side/video", "AssetVideo:blob")
+    assert bytes(blob[0][0]) == ready.read_bytes()
+    times, _ = rec.column("/world/cameras/side/video", "VideoFrameReference:timestamp")
+    assert min(times) == pytest.approx(-0.4, abs=1.0 / SMALL["near_fps"])
+
+
 def test_unknown_release_time_shows_the_video_from_its_start(tmp_path):
     synthetic = synthetic_review(tmp_path / "videos", throw="04", **SMALL)
     side = synthetic.review.camera("side")
@@ -383,6 +402,9 @@ def test_review_accepts_measured_like_parameters_and_trajectories(throw):
     np.testing.assert_array_equal(review.simulated.roll, synthetic.trajectory.attitude_heading[:, 0])
     assert review.missing_cameras == {role: "no camera data was given for this throw"
                                       for role in ("back", "side", "ground", "drone")}
+    side = synthetic.review.camera("side")
+    again = dataclasses.replace(side, review_video="copy.mp4")     # validation is idempotent
+    np.testing.assert_array_equal(again.velocity_line, side.velocity_line)
     with pytest.raises(ValueError, match="read-only"):
         review.simulated.position[0, 0] = 1.0
 

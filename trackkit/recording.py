@@ -121,17 +121,17 @@ class RecordingSettings:
 
     Parameters
     ----------
-    near_window : (float, float), default (-0.5, 1.0)
+    near_window : (float, float), default (-0.4, 0.8)
         Stretch of the back, side and ground footage kept in the review copy, s relative to
         that camera's release.
     drone_margin : (float, float), default (0.5, 1.0)
         The drone copy runs from ``margin[0]`` s before the release to ``margin[1]`` s after
         the landing (the simulated or measured flight time).
-    near_max_width, drone_max_width : int, default 640, 960
+    near_max_width, drone_max_width : int, default 480, 800
         Review-copy widths in px (the source is never upscaled).
     crf : int, default 38
         SVT-AV1 quality (1-63, higher = smaller).
-    preset : str, default "12"
+    preset : str, default "13"
         SVT-AV1 speed preset (0-13, higher = faster).
     jobs : int, default 4
         Review copies encoded at once (threads).
@@ -139,12 +139,12 @@ class RecordingSettings:
         Vertices of a drawn detection ellipse.
     """
 
-    near_window: tuple[float, float] = (-0.5, 1.0)
+    near_window: tuple[float, float] = (-0.4, 0.8)
     drone_margin: tuple[float, float] = (0.5, 1.0)
-    near_max_width: int = 640
-    drone_max_width: int = 960
+    near_max_width: int = 480
+    drone_max_width: int = 800
     crf: int = 38
-    preset: str = "12"
+    preset: str = "13"
     jobs: int = 4
     ellipse_points: int = 36
 
@@ -249,12 +249,19 @@ def _window(camera: CameraReview, review: ThrowReview, settings: RecordingSettin
 
 def _make_copy(camera: CameraReview, review: ThrowReview, settings: RecordingSettings, folder: Path) -> _Copy:
     source = tkvideo.probe(camera.video)
-    start, stop = _window(camera, review, settings)
-    width = settings.drone_max_width if camera.role == "drone" else settings.near_max_width
-    dst = folder / f"{review.throw}_{camera.role}_review.mp4"
-    info = tkvideo.transcode_review_copy(camera.video, dst, max_width=width, codec="av1",
-                                         start=start, stop=stop, crf=settings.crf,
-                                         preset=settings.preset, strict=False)
+    if camera.review_video is not None:
+        dst = camera.review_video
+        info = tkvideo.probe(dst)
+        if info.codec != "av1":
+            log.warning("%s camera: the given review copy %s is %s, not AV1; the native viewer needs "
+                        "an FFmpeg on the PATH to play it", camera.role, dst, info.codec)
+    else:
+        start, stop = _window(camera, review, settings)
+        width = settings.drone_max_width if camera.role == "drone" else settings.near_max_width
+        dst = folder / f"{review.throw}_{camera.role}_review.mp4"
+        info = tkvideo.transcode_review_copy(camera.video, dst, max_width=width, codec="av1",
+                                             start=start, stop=stop, crf=settings.crf,
+                                             preset=settings.preset, strict=False)
     copy_pts = tkvideo.read_timestamps(dst)
     # The copy keeps the source media time: copy.start_time + copy_pts == source.start_time + pts.
     source_pts = copy_pts + (info.start_time - source.start_time)

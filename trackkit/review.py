@@ -100,6 +100,8 @@ def _line_array(value: Any, name: str, frames: int) -> np.ndarray | None:
     array = np.array(value, dtype=np.float64)
     if array.shape == (2, 2):
         array = array[None]
+    elif array.shape == (1, 2, 2):
+        pass
     elif array.ndim != 3 or array.shape[1:] != (2, 2) or array.shape[0] != frames:
         raise ValueError(f"{name}: expected the two end points (2, 2) px or one segment per "
                          f"detection frame ({frames}, 2, 2), got shape {array.shape}")
@@ -146,7 +148,7 @@ class CameraReview:
         Whether the disc was found in that frame.
     velocity_line : array_like, shape (2, 2) or (N, 2, 2), optional
         Side view: the fitted velocity line, two end points in px (one for the clip or one per
-        detection frame).
+        detection frame). Stored as (1, 2, 2) or (N, 2, 2).
     roll_line : array_like, shape (2, 2) or (N, 2, 2), optional
         Back view: the line along the disc's rim plane whose tilt is the roll angle, px.
     plate_angle : array_like, shape (N,), optional
@@ -162,6 +164,11 @@ class CameraReview:
         Drone view: the ground control points as seen in the image, px.
     control_point_labels : sequence of str, optional
         Their names (K of them) or empty.
+    review_video : str or os.PathLike, optional
+        An AV1 review copy of `video` made already (for instance by the pipeline while it
+        decodes the footage anyway), with the source's media timestamps kept as
+        :func:`trackkit.video.transcode_review_copy` keeps them. The recording then logs it as it
+        is instead of transcoding the source (which is most of a recording's cost).
     """
 
     role: str
@@ -185,6 +192,7 @@ class CameraReview:
     path_pts: np.ndarray | None = None
     control_points: np.ndarray | None = None
     control_point_labels: tuple[str, ...] = ()
+    review_video: Path | None = None
 
     def __post_init__(self) -> None:
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
@@ -200,6 +208,10 @@ class CameraReview:
             if not isinstance(self.video, (str, Path)) and not hasattr(self.video, "__fspath__"):
                 raise TypeError(f"{where}.video: expected a path, got {type(self.video).__name__}")
             set_("video", Path(self.video))
+        if self.review_video is not None:
+            if not isinstance(self.review_video, (str, Path)) and not hasattr(self.review_video, "__fspath__"):
+                raise TypeError(f"{where}.review_video: expected a path, got {type(self.review_video).__name__}")
+            set_("review_video", Path(self.review_video))
         for name in ("missing", "status"):
             if not isinstance(getattr(self, name), str):
                 raise TypeError(f"{where}.{name}: expected a string, got "
