@@ -438,3 +438,13 @@ def test_ellipse_outline_lies_on_the_ellipse(major, ratio, angle):
     v = d @ np.array([-math.sin(angle), math.cos(angle)])
     np.testing.assert_allclose((u / axes[0]) ** 2 + (v / axes[1]) ** 2, 1.0, atol=1e-9)
     np.testing.assert_allclose(outline[0], outline[-1])
+
+
+def test_connect_follows_rerun_conventions():
+    assert recording._sinks_for(None, False) == ([], None)
+    assert recording._sinks_for(False, False) == ([], None)
+    for default in (True, ""):
+        sinks, url = recording._sinks_for(default, False)
+        assert len(sinks) == 1 and url is None
+    sinks, _ = recording._sinks_for("rerun+http://127.0.0.1:9877/proxy", False)
+    assert len(sinks) == 1

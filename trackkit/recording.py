@@ -794,8 +794,9 @@ def _sinks_for(connect: str | bool | None, serve: bool) -> tuple[list, str | Non
         raise TypeError(f"connect: expected None, True or a rerun+http:// URL, got {type(connect).__name__}")
     sinks: list = []
     url = None
-    if connect:
-        sinks.append(rr.GrpcSink(None if connect is True else connect))
+    if connect is not None and connect is not False:
+        # True or "" mean rerun's default address (as `rerun --connect` without a URL).
+        sinks.append(rr.GrpcSink(None if connect is True or connect == "" else connect))
     if serve:
         server = rr.GrpcServerSink()
         sinks.append(server)
@@ -840,8 +841,8 @@ def write_throw_recording(review: ThrowReview, path: str | os.PathLike[str], *,
     path : str or os.PathLike
         Output ``.rrd``; its folder must exist.
     connect : bool or str, optional
-        Also send the recording to a running viewer: True for rerun's default URL, or a
-        ``rerun+http://HOST:PORT/proxy`` URL (``rerun --connect``'s convention).
+        Also send the recording to a running viewer: True or ``""`` for rerun's default URL, or
+        a ``rerun+http://HOST:PORT/proxy`` URL (``rerun --connect``'s convention).
     serve : bool, default False
         Also serve it over gRPC from this process (``RecordingOutput.url``); the process must
         stay alive for a viewer to connect.
