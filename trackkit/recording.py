@@ -536,7 +536,7 @@ class _ThrowLogger:
         rec.log(f"{over}/release", rr.Boxes2D(mins=[[2.0, 2.0]], sizes=[[w - 4.0, h - 4.0]],
                                               colors=[_COLORS["release"]], radii=rr.Radius.ui_points(3.0),
                                               draw_order=50.0))
-        rec.log(f"{over}/release/label", rr.Points2D([[0.03 * w, 0.05 * h]], colors=[_COLORS["release"]],
+        rec.log(f"{over}/release/label", rr.Points2D([[0.3 * w, 0.07 * h]], colors=[_COLORS["release"]],
                                                      radii=rr.Radius.ui_points(4.0), labels=[label],
                                                      show_labels=True, draw_order=51.0))
         rec.set_time(TIMELINE, duration=t_clear)
