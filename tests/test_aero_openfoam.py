@@ -38,11 +38,13 @@ def smoke_sweep(tmp_path_factory):
     assert code == 0
     # Break the 5-degree case: its angle must fail with a message and the others must survive.
     (out / aero.angle_dirname(5.0) / "constant" / "triSurface" / "disc.stl").write_text("solid broken\n")
-    # Make the 15-degree case diverge: SIMPLE without under-relaxation blows up in a few iterations.
+    # Make the 15-degree case diverge: plain SIMPLE without under-relaxation blows up in a few
+    # iterations.
     solution = out / aero.angle_dirname(15.0) / "system" / "fvSolution"
     text = solution.read_text()
-    assert "{ p 0.3; }" in text and "U 0.7;" in text
-    solution.write_text(text.replace("{ p 0.3; }", "{ p 1.0; }").replace("U 0.7;", "U 1.0;"))
+    assert "consistent      yes;" in text and "U 0.9;" in text
+    solution.write_text(text.replace("consistent      yes;", "consistent      no;")
+                        .replace("U 0.9;", "U 1.0;"))
     code = aero.cli_main(["run", str(out), "--nice", "19"])
     return stl, out, code
 

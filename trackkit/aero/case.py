@@ -501,7 +501,7 @@ solvers
         solver          GAMG;
         smoother        GaussSeidel;
         tolerance       1e-7;
-        relTol          0.05;
+        relTol          0.1;
     }
     "(U|k|omega)"
     {
@@ -515,13 +515,12 @@ solvers
 SIMPLE
 {
     nNonOrthogonalCorrectors 0;
-    consistent      no;
+    consistent      yes;
     residualControl { p 1e-5; U 1e-6; "(k|omega)" 1e-6; }
 }
 relaxationFactors
 {
-    fields          { p 0.3; }
-    equations       { U 0.7; "(k|omega)" 0.7; }
+    equations       { U 0.9; "(k|omega)" 0.7; }
 }
 """)
 
