@@ -78,16 +78,18 @@ def throws(disc, reference, ref_dir: Path) -> list[dict]:
     return out
 
 
-def bench_sweep(path: Path, reference_name: str) -> dict:
+def bench_sweep(path: Path, reference_name: str, include_unconverged: bool = False) -> dict:
     reference = load_disc(reference_name)
     results = aero.sweep_results(path)
     out = {"sweep": str(path), "preset": aero.load_sweep(path).preset.name,
            "reference": reference_name, **compare_table(results, reference)}
     ref_dir = _reference_dir()
-    usable = [r for r in results if r.status == "converged"]
+    accept = {"converged", "unconverged"} if include_unconverged else {"converged"}
+    usable = [r for r in results if r.status in accept]
     if usable and ref_dir is not None:
         with tempfile.TemporaryDirectory() as tmp:
-            done = aero.collect(path, Path(tmp) / "cfd.yaml", fill=reference)
+            done = aero.collect(path, Path(tmp) / "cfd.yaml", fill=reference,
+                                include_unconverged=include_unconverged)
             out["cfd_alpha"] = list(done.cfd_alpha)
             out["throws"] = throws(done.disc, reference, ref_dir)
             out["throws_note"] = ("angles outside cfd_alpha come from the reference table, so this "
@@ -114,7 +116,7 @@ def bench_smoke() -> dict:
         flight = simulate(done.disc, release, Wind.from_degrees(4.8, 0.0))
         elapsed = time.perf_counter() - t0
     return {"smoke_chain_s": round(elapsed, 1), "smoke_target_s": 300,
-            "angles": [{"alpha": r.alpha, "status": r.status, "Cl": round(r.Cl, 4), "Cd": round(r.Cd, 4),
+            "smoke_angles": [{"alpha": r.alpha, "status": r.status, "Cl": round(r.Cl, 4), "Cd": round(r.Cd, 4),
                         "Cm": round(r.Cm, 4), "cells": r.cells} for r in results],
             "landing_m": [round(float(v), 2) for v in flight.landing_point]}
 
@@ -124,10 +126,12 @@ def main() -> None:
     parser.add_argument("--sweep", type=Path, help="sweep folder to compare with the reference")
     parser.add_argument("--reference", default="dd2", help="published table (library disc or YAML)")
     parser.add_argument("--smoke", action="store_true", help="time the smoke chain")
+    parser.add_argument("--include-unconverged", action="store_true",
+                        help="fly the table with angles that ran but did not meet the convergence check")
     args = parser.parse_args()
     out = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version()}}
     if args.sweep:
-        out.update(bench_sweep(args.sweep, args.reference))
+        out.update(bench_sweep(args.sweep, args.reference, args.include_unconverged))
     if args.smoke or not args.sweep:
         out.update(bench_smoke())
     print(json.dumps(out, indent=1, default=lambda v: None if isinstance(v, float) and math.isnan(v) else v))
