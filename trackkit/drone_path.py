@@ -95,8 +95,10 @@ class DroneTrackSettings:
         m, the straight line through an acquisition chain must pass this close to the release.
     min_speed, max_speed : float
         m/s, plausible horizontal speeds while acquiring.
-    gate_px : float
-        Base radius of the tracking gate, pixels (grows with missed frames and speed).
+    gate_m : float
+        m on the ground, radius of the tracking gate around the motion model's prediction.
+    gate_growth_m : float
+        m the gate grows per frame without a detection.
     max_missed : int
         Frames without a detection before the track ends.
     model_points : int
@@ -105,7 +107,8 @@ class DroneTrackSettings:
         m/s: the disc has landed once it moves slower than this for ``stop_frames`` steps.
     stop_frames : int
     release_window : float
-        s, length of the early track fitted for the release time and heading.
+        s, length of the early track fitted for the release time and heading (a quadratic in
+        time; 1 s balances the pixel noise of a 2-3 px disc against the path's curvature).
     max_release_gap : float
         s, the release may precede the first detection by at most this.
     smooth_window : int
@@ -123,19 +126,20 @@ class DroneTrackSettings:
     acquire_miss: float = 2.5
     min_speed: float = 4.0
     max_speed: float = 45.0
-    gate_px: float = 6.0
+    gate_m: float = 0.4
+    gate_growth_m: float = 0.3
     max_missed: int = 12
     model_points: int = 7
     stop_speed: float = 1.5
     stop_frames: int = 2
-    release_window: float = 0.5
+    release_window: float = 1.0
     max_release_gap: float = 0.6
     smooth_window: int = 5
 
     def __post_init__(self) -> None:
         if not self.reference_offsets or min(self.reference_offsets) < 1:
             raise ValueError(f"reference_offsets: expected positive frame offsets, got {self.reference_offsets!r}")
-        for name in ("disc_diameter", "acquire_radius", "gate_px", "release_window", "max_release_gap"):
+        for name in ("disc_diameter", "acquire_radius", "gate_m", "release_window", "max_release_gap"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"DroneTrackSettings.{name}: expected a positive number, got {value!r}")
@@ -245,28 +249,44 @@ class DronePath:
 
 
 # ------------------------------------------------------------------------------------ scoring
-def residual_score(image: np.ndarray, background: np.ndarray, *, shadow_factor_min: float = 0.25) -> np.ndarray:
+def residual_score(image: np.ndarray, background: np.ndarray, *, shadow_factor_min: float = 0.25,
+                   shadow_offset_max: float = 90.0) -> np.ndarray:
     """Shadow-insensitive colour change of ``image`` against ``background``.
+
+    A shadow only darkens: it scales the background colour (direct light blocked) and/or
+    subtracts a grey level (how renderers and cameras' tone curves darken), so the shadow model
+    is ``S = a B + b (1, 1, 1)`` with ``a`` in ``[shadow_factor_min, 1]`` and ``b`` in
+    ``[-shadow_offset_max, 0]``. The score is the distance of the pixel from the nearest such
+    colour: zero for a shadow (or no change), large for a disc that is brighter in any channel
+    or of another hue than the grass.
 
     Parameters
     ----------
     image, background : ndarray, shape (H, W, 3), BGR (any numeric type)
     shadow_factor_min : float
-        Darkening factors in ``[shadow_factor_min, 1]`` count as shadow (score 0).
+        Smallest darkening factor ``a``.
+    shadow_offset_max : float
+        Largest grey level a shadow subtracts, colour levels.
 
     Returns
     -------
-    ndarray, shape (H, W), float32, colour levels: ``|I - a B|`` with
-    ``a = clip(I.B / B.B, shadow_factor_min, 1)``.
+    ndarray, shape (H, W), float32, colour levels.
     """
     image = np.asarray(image, dtype=np.float32)
     background = np.asarray(background, dtype=np.float32) + 1.0
     if image.shape != background.shape or image.ndim != 3 or image.shape[2] != 3:
         raise ValueError(f"image and background: expected equal (H, W, 3) shapes, got {image.shape} and {background.shape}")
-    dot = np.einsum("ijk,ijk->ij", image, background)
-    norm = np.einsum("ijk,ijk->ij", background, background)
-    factor = np.clip(dot / norm, shadow_factor_min, 1.0)
-    residual = image - factor[..., None] * background
+    bb = np.einsum("ijk,ijk->ij", background, background)
+    bs = background.sum(axis=2)
+    ib = np.einsum("ijk,ijk->ij", image, background)
+    i1 = image.sum(axis=2)
+    # unconstrained least squares of I on [B, 1], then the bounds, alternating once
+    det = np.maximum(bb * 3.0 - bs * bs, 1e-3)
+    a = np.clip((3.0 * ib - bs * i1) / det, shadow_factor_min, 1.0)
+    b = np.clip((i1 - a * bs) / 3.0, -shadow_offset_max, 0.0)
+    a = np.clip((ib - b * bs) / bb, shadow_factor_min, 1.0)
+    b = np.clip((i1 - a * bs) / 3.0, -shadow_offset_max, 0.0)
+    residual = image - a[..., None] * background - b[..., None]
     return np.sqrt(np.einsum("ijk,ijk->ij", residual, residual))
 
 
@@ -278,7 +298,7 @@ class _Blob:
 
 
 def detect_blobs(score: np.ndarray, threshold: float, *, origin: tuple[int, int] = (0, 0), min_area: int = 2,
-                 max_area: int = 10_000) -> list[_Blob]:
+                 max_area: int = 10_000, luma: np.ndarray | None = None, floor: float | None = None) -> list[_Blob]:
     """Connected regions of ``score > threshold`` with their weighted centres.
 
     Parameters
@@ -289,6 +309,17 @@ def detect_blobs(score: np.ndarray, threshold: float, *, origin: tuple[int, int]
         Pixel of ``score[0, 0]`` in the full image.
     min_area, max_area : int
         Blob size limits, pixels.
+    luma : ndarray, shape (H, W), optional
+        Signed luma change against the background. When the blob's luma change is clear, the
+        centre is weighted by it instead of by ``score``: compressed video stores colour at half
+        resolution (4:2:0), so a colour-weighted centre of a 2-3 px disc snaps to the chroma
+        grid, while luma is sampled at every pixel. Only the luma change of the blob's own sign
+        counts (a bright disc's dark shadow does not pull the centre).
+    floor : float, optional
+        Score of the background (noise level) subtracted before weighting; default half the
+        threshold. The weights stay linear in the disc's coverage of a pixel (and of a 2x2
+        chroma block, which the region includes), so the centre is not pulled to pixel or
+        chroma-block centres.
 
     Returns
     -------
@@ -297,16 +328,26 @@ def detect_blobs(score: np.ndarray, threshold: float, *, origin: tuple[int, int]
     mask = (score > threshold).astype(np.uint8)
     count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     blobs = []
-    weight_all = np.clip(score - 0.5 * threshold, 0.0, None)
+    floor = 0.5 * threshold if floor is None else float(floor)
+    weight_all = np.clip(score - floor, 0.0, None)
     for label in range(1, count):
         x, y, w, h, area = stats[label]
         if area < min_area or area > max_area:
             continue
-        # weighted centre over the blob grown by one pixel, so the anti-aliased rim counts
-        x0, y0 = max(x - 1, 0), max(y - 1, 0)
-        x1, y1 = min(x + w + 1, score.shape[1]), min(y + h + 1, score.shape[0])
-        region = cv2.dilate((labels[y0:y1, x0:x1] == label).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        # weighted centre over the blob grown by two pixels, so the anti-aliased rim and the
+        # partly covered chroma blocks count
+        x0, y0 = max(x - 2, 0), max(y - 2, 0)
+        x1, y1 = min(x + w + 2, score.shape[1]), min(y + h + 2, score.shape[0])
+        core = labels[y0:y1, x0:x1] == label
+        region = cv2.dilate(core.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
         weights = np.where(region, weight_all[y0:y1, x0:x1], 0.0)
+        if luma is not None:
+            change = luma[y0:y1, x0:x1]
+            sign = 1.0 if change[core].sum() >= 0 else -1.0
+            signed = np.where(region, np.clip(sign * change, 0.0, None), 0.0)
+            # trust luma only when it carries the disc's contrast (not for a disc of the grass' brightness)
+            if signed.max() > 0.5 * float(score[y0:y1, x0:x1][core].max()):
+                weights = np.clip(signed - 0.1 * signed.max(), 0.0, None)
         total = float(weights.sum())
         if total <= 0:
             continue
@@ -318,11 +359,12 @@ def detect_blobs(score: np.ndarray, threshold: float, *, origin: tuple[int, int]
     return blobs
 
 
-def _robust_threshold(score: np.ndarray, settings: DroneTrackSettings) -> float:
+def _robust_threshold(score: np.ndarray, settings: DroneTrackSettings) -> tuple[float, float]:
+    """(detection threshold, background level) of a score image from its median and MAD."""
     sample = score[:: max(1, score.shape[0] // 64), :: max(1, score.shape[1] // 64)]
     median = float(np.median(sample))
     mad = float(np.median(np.abs(sample - median)))
-    return max(settings.min_contrast, median + settings.threshold_sigma * 1.4826 * mad)
+    return max(settings.min_contrast, median + settings.threshold_sigma * 1.4826 * mad), median
 
 
 # ------------------------------------------------------------------------------------ frames
@@ -379,11 +421,16 @@ def _clip_roi(centre: np.ndarray, half: float, size: tuple[int, int]) -> tuple[i
     return x0, y0, x1, y1
 
 
-def _score_roi(image: np.ndarray, buffer: dict[int, np.ndarray], warp: _Warp, k: int, roi, settings) -> np.ndarray | None:
+_LUMA = np.array([0.114, 0.587, 0.299], np.float32)  # BGR -> luma (BT.601)
+
+
+def _score_roi(image: np.ndarray, buffer: dict[int, np.ndarray], warp: _Warp, k: int, roi,
+               settings) -> tuple[np.ndarray, np.ndarray] | None:
+    """(score, signed luma change) of a region of frame k against the earlier frames."""
     x0, y0, x1, y1 = roi
     current = image[y0:y1, x0:x1]
-    score = None
-    for d in settings.reference_offsets:
+    score = luma = None
+    for d in sorted(settings.reference_offsets):
         reference = buffer.get(k - d)
         if reference is None:
             continue
@@ -391,8 +438,14 @@ def _score_roi(image: np.ndarray, buffer: dict[int, np.ndarray], warp: _Warp, k:
         if patch is None:
             continue
         s = residual_score(current, patch, shadow_factor_min=settings.shadow_factor_min)
-        score = s if score is None else np.minimum(score, s)
-    return score
+        if score is None:
+            score = s
+            luma = (current.astype(np.float32) - patch.astype(np.float32)) @ _LUMA
+        else:
+            score = np.minimum(score, s)
+    if score is None:
+        return None
+    return score, luma
 
 
 # ------------------------------------------------------------------------------------ motion
@@ -596,14 +649,16 @@ def _acquire_step(image, buffer, warp, ground_map, k, pts, chains, ring, release
     roi = (max(x0, 0), max(y0, 0), min(x1, size[0]), min(y1, size[1]))
     if roi[2] - roi[0] < 8 or roi[3] - roi[1] < 8:
         return None
-    score = _score_roi(image, buffer, warp, k, roi, settings)
-    if score is None:
+    scored = _score_roi(image, buffer, warp, k, roi, settings)
+    if scored is None:
         return None
-    threshold = _robust_threshold(score, settings)
+    score, luma = scored
+    threshold, floor = _robust_threshold(score, settings)
     centre_px = np.array([(roi[0] + roi[2]) / 2, (roi[1] + roi[3]) / 2])
     scale = _pixel_scale(ground_map, k, centre_px)
     disc_area = math.pi * (settings.disc_diameter / 2 / scale) ** 2
-    blobs = detect_blobs(score, threshold, origin=(roi[0], roi[1]), min_area=1, max_area=int(12 * disc_area + 30))
+    blobs = detect_blobs(score, threshold, origin=(roi[0], roi[1]), min_area=1, max_area=int(12 * disc_area + 30),
+                         luma=luma, floor=floor)
     candidates = []
     for blob in blobs[:40]:
         xy = ground_map.pixel_to_field(k, blob.centre[None], release_height)[0]
@@ -658,41 +713,59 @@ def _acquire_step(image, buffer, warp, ground_map, k, pts, chains, ring, release
     return [(e[0], e[1], e[2]) for e in best]
 
 
+def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance of points (N, 2) from the segment a-b, pixels."""
+    ab = b - a
+    length2 = float(ab @ ab)
+    if length2 < 1e-12:
+        return np.linalg.norm(points - a, axis=1)
+    s = np.clip((points - a) @ ab / length2, 0.0, 1.0)
+    return np.linalg.norm(points - (a + s[:, None] * ab), axis=1)
+
+
 def _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, settings) -> str:
     found = [(p, px) for _, p, px in track if px is not None][-settings.model_points:]
     times = [p for p, _ in found]
     points = [px for _, px in found]
     predicted = _predict(times, points, pts)
-    if len(points) >= 2:
-        frame_dt = max(times[-1] - times[-2], 1e-6)
-        velocity = np.linalg.norm(points[-1] - points[-2]) / frame_dt * (pts - times[-1])
-    else:
-        velocity = 0.0
-    gate = settings.gate_px + 1.5 * missed + 0.15 * velocity / max(missed + 1, 1)
+    last = points[-1]
     w, h = size
+    scale = _pixel_scale(ground_map, k, np.clip(predicted, 0, [w - 1, h - 1]))
+    gate = (settings.gate_m + settings.gate_growth_m * missed) / scale
     if not (-gate < predicted[0] < w + gate and -gate < predicted[1] < h + gate):
         return "left"
-    roi = _clip_roi(predicted, gate + 6, size)
+    # the region covers the prediction and, after a miss, the way back to the last detection
+    # (a disc that landed while it was not seen stops somewhere on that stretch)
+    lo = np.minimum(predicted, last) if missed else predicted
+    hi = np.maximum(predicted, last) if missed else predicted
+    roi = _clip_roi((lo + hi) / 2, float(np.max(hi - lo)) / 2 + gate + 6, size)
     if roi is None:
         return "left"
-    score = _score_roi(image, buffer, warp, k, roi, settings)
-    if score is None:
+    scored = _score_roi(image, buffer, warp, k, roi, settings)
+    if scored is None:
         track.append((k, pts, None))
         return "missed"
-    scale = _pixel_scale(ground_map, k, np.clip(predicted, 0, [w - 1, h - 1]))
+    score, luma = scored
     disc_area = math.pi * (settings.disc_diameter / 2 / scale) ** 2
-    # the local region is small: use the threshold from a wider noise estimate when possible
-    threshold = _robust_threshold(score, settings)
-    blobs = detect_blobs(score, threshold, origin=(roi[0], roi[1]), min_area=1, max_area=int(12 * disc_area + 30))
+    threshold, floor = _robust_threshold(score, settings)
+    blobs = detect_blobs(score, threshold, origin=(roi[0], roi[1]), min_area=1, max_area=int(12 * disc_area + 30),
+                         luma=luma, floor=floor)
     best = None
     best_cost = np.inf
     for blob in blobs:
         distance = float(np.linalg.norm(blob.centre - predicted))
         if distance > gate:
             continue
-        cost = (distance / gate) ** 2 - 0.5 * math.log1p(blob.strength)
+        cost = (distance / gate) ** 2 - 0.25 * math.log1p(blob.strength)
         if cost < best_cost:
             best, best_cost = blob, cost
+    if best is None and missed and blobs:
+        centres = np.array([b.centre for b in blobs])
+        near = _segment_distance(centres, last, predicted) <= gate
+        if near.any():
+            # the landing hypothesis: the candidate closest to the last detection
+            index = int(np.argmin(np.where(near, np.linalg.norm(centres - last, axis=1), np.inf)))
+            best = blobs[index]
     if best is None:
         track.append((k, pts, None))
         return "missed"
