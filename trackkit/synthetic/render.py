@@ -293,6 +293,13 @@ class CameraEffects:
         self.dip_width = float(rng.uniform(0.2, 0.6))
         self._lut_cache: dict[int, np.ndarray] = {}
 
+    @classmethod
+    def none(cls, size: tuple[int, int]) -> "CameraEffects":
+        """No exposure change and no noise (tests of the geometry)."""
+        effects = cls(size, 0.0, np.random.default_rng(0), 1.0, banks=1)
+        effects.gain0, effects.wobble, effects.dip_depth = 1.0, 0.0, 0.0
+        return effects
+
     def gain(self, t: float) -> float:
         """Exposure gain at clip time ``t`` (s)."""
         dip = self.dip_depth * math.exp(-0.5 * ((t - self.dip_time) / self.dip_width) ** 2)

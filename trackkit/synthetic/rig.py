@@ -3,8 +3,9 @@
 * ``back``: behind the thrower on the throw line, level with the release (roll is visible);
 * ``side``: beside the release point, perpendicular to the throw, on the side away from the
   thrower's body (pitch, nose angle, speed);
-* ``ground``: on the ground just downrange of the release point, looking straight up at the
-  disc's bottom plate (spin from the line on the plate, heading);
+* ``ground``: on the ground just behind and beside the release point, looking straight up at
+  the disc's bottom plate (spin from the line on the plate, heading); the image width runs
+  along the throw so that the pull and the first metres of flight cross it;
 * ``drone``: 100 m above the field looking down (the flight path), hovering with slow drift
   and yaw.
 
@@ -113,12 +114,13 @@ def study_cameras(
     cams["side"] = Camera.look_at("side", "side", near_size, K, dist, True, side_pos,
                                   (side_x + rng.uniform(-0.3, 0.3), 0.0, release_height + 0.2), model=model_near)
     K, dist = near_intrinsics(near_size, rng)
-    ground_pos = (rng.uniform(0.45, 0.65), -body_side * rng.uniform(0.25, 0.4), 0.04)
+    # just behind and beside the release point, so that the whole pull passes over it
+    ground_pos = (-rng.uniform(0.15, 0.35), -body_side * rng.uniform(0.25, 0.4), 0.04)
     tilt = math.radians(rng.uniform(-3.0, 3.0))
     target = (ground_pos[0] + math.sin(tilt), ground_pos[1], ground_pos[2] + math.cos(tilt))
-    # image "up" toward downrange: the disc crosses the image from bottom to top
+    # image width along the throw, image right toward downrange: the disc crosses left to right
     cams["ground"] = Camera.look_at("ground", "ground", near_size, K, dist, True, ground_pos, target,
-                                    up=(1.0, 0.0, 0.0), model=model_near)
+                                    up=(0.0, -1.0, 0.0), model=model_near)
     K, dist = drone_intrinsics(drone_size, rng)
     centre = (drone_centre_x + rng.uniform(-3, 3), rng.uniform(-3, 3), drone_height)
     yaw = math.radians(rng.uniform(-4.0, 4.0))

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pandas as pd
 import tomli_w
@@ -161,9 +162,46 @@ def _board_distance(camera: Camera, fraction: float) -> float:
 
 
 # ------------------------------------------------------------------------------ calibration
+#: x264 settings of every synthetic video. Without MB-tree (which camera hardware encoders do not
+#: have either) libx264 gives the same bytes for the same frames; with it, it does not.
+X264_PARAMS = "mbtree=0:rc-lookahead=10"
+
+
+def _writer(path: Path, fps: float, *, bitrate: int | None = None, crf: int | None = None,
+            preset: str = "veryfast") -> VideoWriter:
+    """The project's VideoWriter with :data:`X264_PARAMS` set on its encoder."""
+    writer = VideoWriter(path, fps=Fraction(fps).limit_denominator(1001), bitrate=bitrate, crf=crf, preset=preset)
+    original = writer._open  # noqa: SLF001 - VideoWriter has no encoder-options argument yet
+
+    def _open(image):
+        original(image)
+        options = dict(writer._stream.options)  # noqa: SLF001
+        options["x264-params"] = X264_PARAMS
+        writer._stream.options = options  # noqa: SLF001
+
+    writer._open = _open  # type: ignore[method-assign]
+    return writer
+
+
+def _write_frames(path: Path, frames, fps: float) -> None:
+    """Calibration footage through the project's writer (H.264, constant quality, exact frame times)."""
+    with _writer(path, fps, crf=18) as writer:
+        for image in frames:
+            # as three channels: the grey -> yuv420p path of the scaler leaves the chroma planes
+            # to chance (different files from the same frames)
+            writer.write(cv2.cvtColor(image, cv2.COLOR_GRAY2BGR) if image.ndim == 2 else image)
+
+
 def _write_calibration(session: Path, cameras: dict[str, Camera], preset: RenderPreset, rng: np.random.Generator,
                        drone_frame: np.ndarray) -> dict[str, dict]:
-    """Board footage for every camera and the drone's ground video; returns the camera tables."""
+    """Board footage for every camera and the drone's ground video; returns the camera tables.
+
+    Intrinsics: the board moved around in front of the camera (``random_board_poses`` of the
+    calibration package, spread to the image corners). Extrinsics of the near cameras: the
+    board standing at a surveyed field pose in front of the camera (its pose goes to
+    session.toml). Drone: a few frames of the field from the hover pose, where the cones of
+    ``[[ground_control]]`` are found.
+    """
     folder = session / "calibration"
     folder.mkdir(parents=True, exist_ok=True)
     tables: dict[str, dict] = {}
@@ -172,19 +210,20 @@ def _write_calibration(session: Path, cameras: dict[str, Camera], preset: Render
         mode = preset.drone if name == "drone" else preset.near
         intrinsic = camera.with_pose(np.zeros(3), np.zeros(3))
         poses = calsyn.random_board_poses(intrinsic, BOARD, preset.calibration_poses, rng)
-        calsyn.render_board_video(intrinsic, BOARD, calsyn.hold_poses(poses, preset.calibration_hold),
-                                  folder / f"{name}_intrinsics.mp4", fps=mode.fps, rng=rng)
+        _write_frames(folder / f"{name}_intrinsics.mp4",
+                      calsyn.render_board_frames(intrinsic, BOARD, calsyn.hold_poses(poses, preset.calibration_hold),
+                                                 rng=rng), mode.fps)
         table = {"role": camera.role, "lens": camera.lens, "model": camera.model,
                  "intrinsics": f"calibration/{name}_intrinsics.mp4"}
         if name == "drone":
-            calsyn.write_video([drone_frame] * 3, folder / "drone_ground.mp4", fps=mode.fps)
+            _write_frames(folder / "drone_ground.mp4", [drone_frame] * 3, mode.fps)
             table["height"] = _DRONE_HEIGHT
             table["ground_video"] = "calibration/drone_ground.mp4"
         else:
             origin, rotation = _facing_board_pose(camera, _board_distance(camera, 0.3))
             pose = calsyn.board_pose_in_field(camera, origin, rotation)
-            calsyn.render_board_video(camera, BOARD, [pose] * 4, folder / f"{name}_extrinsics.mp4", fps=mode.fps,
-                                      rng=rng)
+            _write_frames(folder / f"{name}_extrinsics.mp4", calsyn.render_board_frames(camera, BOARD, [pose] * 4, rng=rng),
+                          mode.fps)
             table["extrinsics"] = {"board": f"calibration/{name}_extrinsics.mp4", "board_origin": list(origin),
                                    "board_rotation_deg": list(rotation)}
         tables[name] = table
@@ -242,8 +281,7 @@ def _truth_rows(camera: str, truths: list[FrameTruth]) -> pd.DataFrame:
 
 def _encode(path: Path, frames, mode, preset: RenderPreset, label: str, total: int) -> list[FrameTruth]:
     truths: list[FrameTruth] = []
-    with VideoWriter(path, fps=Fraction(mode.fps).limit_denominator(1001), bitrate=int(mode.bitrate),
-                     preset=preset.x264_preset) as writer:
+    with _writer(path, mode.fps, bitrate=int(mode.bitrate), preset=preset.x264_preset) as writer:
         for image, truth in tqdm(frames, total=total, desc=label, unit="frame", leave=False, disable=None):
             writer.write(image)
             truths.append(truth)
