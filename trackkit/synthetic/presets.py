@@ -120,7 +120,7 @@ PRESETS: dict[str, RenderPreset] = {
         name="sample",
         near=CameraMode(size=(960, 540), fps=240.0, bitrate=_scaled((960, 540), 240.0), exposure=1 / 1600,
                         readout=None, lead=(0.5, 0.65), tail=(0.4, 0.5), noise=2.0),
-        drone=CameraMode(size=(1280, 720), fps=30.0, bitrate=4_000_000, exposure=1 / 500,
+        drone=CameraMode(size=(1280, 720), fps=30.0, bitrate=3_000_000, exposure=1 / 500,
                          readout=None, lead=(0.4, 0.8), tail=(0.4, 0.7), noise=1.5),
         supersample=3, motion_samples=4, x264_preset="superfast", calibration_poses=20, calibration_hold=1,
     ),

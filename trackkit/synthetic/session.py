@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import math
 import shutil
+import time
 import tomllib
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -105,6 +106,9 @@ class SessionTruth:
     throws : tuple of ThrowTruth
     truth : pandas.DataFrame
         ``truth.csv``: :data:`trackkit.columns.RELEASE_COLUMNS`, one row per throw.
+    timings : dict
+        Wall-clock seconds: ``setup`` (backgrounds, field texture, calibration footage) and
+        ``throws`` (list, one per throw).
     """
 
     path: Path
@@ -113,6 +117,7 @@ class SessionTruth:
     cameras: dict[str, Camera]
     throws: tuple[ThrowTruth, ...]
     truth: pd.DataFrame = field(repr=False)
+    timings: dict = field(default_factory=dict, repr=False, compare=False)
 
 
 # ------------------------------------------------------------------------------------ helpers
@@ -185,7 +190,7 @@ def _writer(path: Path, fps: float, *, bitrate: int | None = None, crf: int | No
 
 def _write_frames(path: Path, frames, fps: float) -> None:
     """Calibration footage through the project's writer (H.264, constant quality, exact frame times)."""
-    with _writer(path, fps, crf=18) as writer:
+    with _writer(path, fps, crf=21) as writer:
         for image in frames:
             # as three channels: the grey -> yuv420p path of the scaler leaves the chroma planes
             # to chance (different files from the same frames)
@@ -461,6 +466,8 @@ def write_session(out_dir, *, seed: int = 0, throws: int = 2, preset: str | Rend
     disc_record = simcore.load_disc(disc_name)
     out_dir = Path(out_dir)
     _prepare_folder(out_dir, overwrite)
+    clock = time.perf_counter()
+    timings: dict = {"throws": []}
     logger.info("writing synthetic session %s (seed %d, %d throws, preset %s)", out_dir, seed, throws, render_preset.name)
 
     # ---- the field and the cameras (fixed for the session)
@@ -488,19 +495,24 @@ def write_session(out_dir, *, seed: int = 0, throws: int = 2, preset: str | Rend
                                                        rng=_rng(seed, 5))))
     camera_tables = _write_calibration(out_dir, cameras, render_preset, _rng(seed, 6), drone_frame)
 
+    timings["setup"] = time.perf_counter() - clock
+    logger.info("session setup (backgrounds, field texture, calibration footage): %.1f s", timings["setup"])
+
     # ---- the throws
     model = DiscModel.build(disc_record.diameter, colour_value)
     session_wind = sample_wind(_rng(seed, 7))
     results: list[ThrowTruth] = []
     rows = []
     for index in tqdm(range(1, throws + 1), desc="throws", leave=False, disable=None):
+        clock = time.perf_counter()
         spec, trajectory = _simulate(_rng(seed, 100, index), disc_record, disc_name, session_wind, handedness, style)
         truth = _render_throw(out_dir, index, spec, trajectory, views, cameras, ground, scene, model, render_preset,
                               handedness, style, _rng(seed, 200, index), seed)
         results.append(truth)
         rows.append(_release_row(truth.throw, spec, render_preset.near.fps))
-        logger.info("throw %s: %.1f m/s, landed at (%.1f, %.1f) m after %.2f s", truth.throw, spec.release.speed,
-                    *trajectory.landing_point, trajectory.flight_time)
+        timings["throws"].append(time.perf_counter() - clock)
+        logger.info("throw %s: %.1f m/s, landed at (%.1f, %.1f) m after %.2f s; rendered in %.1f s", truth.throw,
+                    spec.release.speed, *trajectory.landing_point, trajectory.flight_time, timings["throws"][-1])
 
     # ---- session files and truth
     truth_table = pd.DataFrame(rows, columns=list(RELEASE_COLUMNS))
@@ -513,7 +525,7 @@ def write_session(out_dir, *, seed: int = 0, throws: int = 2, preset: str | Rend
     _write_toml(out_dir / "session.toml", document)
     logger.info("wrote %s", out_dir)
     return SessionTruth(path=out_dir, seed=seed, preset=render_preset.name, cameras=dict(cameras),
-                        throws=tuple(results), truth=truth_table)
+                        throws=tuple(results), truth=truth_table, timings=timings)
 
 
 def _session_document(out_dir: Path, seed: int, preset: RenderPreset, handedness: str, style: str, disc_name: str,

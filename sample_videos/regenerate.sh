@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# Regenerate the committed sample session (sample_videos/session01) from its seed.
+# Usage: bash sample_videos/regenerate.sh   (from the repository root, after scripts/setup.sh)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+rm -rf sample_videos/session01
+.venv/bin/trackkit sample sample_videos/session01 --seed 0 --throws 2 --preset sample
+du -sh sample_videos/session01
