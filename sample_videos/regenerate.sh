@@ -5,4 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 rm -rf sample_videos/session01
 .venv/bin/trackkit sample sample_videos/session01 --seed 0 --throws 2 --preset sample
+
+# calibrate it, so that `trackkit process sample_videos/session01` finds calibration/cameras.toml
+.venv/bin/trackkit calibrate sample_videos/session01
 du -sh sample_videos/session01
