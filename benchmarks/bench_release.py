@@ -1,0 +1,163 @@
+"""Benchmark of the automatic release-parameter estimators against rendered ground truth.
+
+Renders synthetic sessions (cached under ``--cache``), measures every throw with
+:func:`trackkit.release.measure_release` using the true cameras, and prints JSON: per group of
+throws and per parameter the median and 95th-percentile absolute error, the coverage of the
+reported uncertainty (fraction of throws with |error| <= unc), how many values were missing
+(with reasons); and the speed: wall time to measure a throw's near cameras against the time
+to just decode them (``read_frames`` to numpy, luma, every frame = the floor) and the ratio.
+
+Groups: ``sample`` (the sample preset, right-handed backhand), ``full`` (the real cameras'
+2704x1520 size), ``other`` (seeds, left-handed and forehand throws, other discs and colours
+the tests never use). Spin errors are relative (%).
+
+    .venv/bin/python benchmarks/bench_release.py [--sample 20] [--full 5] [--other 6]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+import simcore
+
+from calibration.files import load_cameras
+from trackkit.columns import RELEASE_PARAMETERS, uncertainty_column
+from trackkit.release import NEAR_ROLES, measure_release
+from trackkit.video import read_frames
+
+TARGETS = {"speed_mps": (0.2, 0.6), "pitch_deg": (0.7, 2.0), "nose_deg": (0.7, 2.0), "roll_deg": (1.5, 5.0),
+           "yaw_deg": (0.7, 2.0), "spin_radps": (1.0, 2.0)}
+
+
+def _session(cache: Path, name: str, **kwargs) -> Path:
+    from trackkit.synthetic.session import write_session
+    folder = cache / name
+    if not (folder / "truth.csv").is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        write_session(folder, overwrite=True, **kwargs)
+    return folder
+
+
+def _decode_seconds(throw_dir: Path) -> float:
+    start = time.perf_counter()
+    for role in NEAR_ROLES:
+        path = throw_dir / f"{role}.mp4"
+        if path.exists():
+            for _ in read_frames(path, gray=True):
+                pass
+    return time.perf_counter() - start
+
+
+def _measure_session(folder: Path, handedness: str, style: str, timing: bool) -> list[dict]:
+    import tomllib
+    cameras = load_cameras(folder / "truth" / "cameras.toml")
+    truth = pd.read_csv(folder / "truth.csv", dtype={"throw": str})
+    rows = []
+    for _, t in truth.iterrows():
+        throw_dir = folder / "throws" / t["throw"]
+        meta = tomllib.loads((throw_dir / "truth" / "throw.toml").read_text())
+        disc_d = float(simcore.load_disc(meta["disc"]).diameter)
+        height = 1.5  # nominal: the measured height is an output
+        decode = _decode_seconds(throw_dir) if timing else math.nan
+        start = time.perf_counter()
+        m = measure_release(throw_dir, cameras, release_height=height, handedness=handedness, style=style,
+                            diameter=disc_d)
+        elapsed = time.perf_counter() - start
+        row = {"session": folder.name, "throw": t["throw"], "measure_s": elapsed, "decode_s": decode}
+        for name in RELEASE_PARAMETERS:
+            p = m.parameters[name]
+            err = p.value - float(t[name])
+            if name == "spin_radps":
+                err = 100 * err / float(t[name])
+                unc = 100 * p.uncertainty / float(t[name])
+            else:
+                unc = p.uncertainty
+            row[name] = err
+            row[uncertainty_column(name)] = unc
+            row[name + "_reason"] = p.reason
+        rows.append(row)
+        logging.info("%s/%s: %s", folder.name, t["throw"], {k: round(v, 3) for k, v in row.items()
+                                                            if isinstance(v, float)})
+    return rows
+
+
+def _summary(rows: list[dict]) -> dict:
+    out = {"throws": len(rows)}
+    for name in RELEASE_PARAMETERS:
+        err = np.array([r[name] for r in rows], float)
+        unc = np.array([r[uncertainty_column(name)] for r in rows], float)
+        ok = np.isfinite(err)
+        entry = {"measured": int(ok.sum()), "missing": int((~ok).sum())}
+        if ok.any():
+            a = np.abs(err[ok])
+            entry.update(median=round(float(np.median(a)), 4), p95=round(float(np.percentile(a, 95)), 4),
+                         max=round(float(a.max()), 4), bias=round(float(np.median(err[ok])), 4),
+                         coverage=round(float(np.mean(a <= unc[ok])), 3),
+                         median_unc=round(float(np.median(unc[ok])), 4))
+            if name in TARGETS:
+                entry["target_median"], entry["target_p95"] = TARGETS[name]
+                entry["meets_target"] = bool(entry["median"] <= TARGETS[name][0] and entry["p95"] <= TARGETS[name][1])
+        reasons = sorted({r[name + "_reason"] for r in rows if r[name + "_reason"]})
+        if reasons:
+            entry["reasons"] = reasons[:5]
+        out[name if name != "spin_radps" else "spin_pct"] = entry
+    measure = np.array([r["measure_s"] for r in rows])
+    decode = np.array([r["decode_s"] for r in rows])
+    if np.isfinite(decode).any():
+        ok = np.isfinite(decode)
+        out["speed"] = {"measure_s_per_throw": round(float(np.mean(measure[ok])), 3),
+                        "decode_s_per_throw": round(float(np.mean(decode[ok])), 3),
+                        "ratio": round(float(np.sum(measure[ok]) / np.sum(decode[ok])), 3)}
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sample", type=int, default=20, help="throws of the sample preset")
+    parser.add_argument("--full", type=int, default=5, help="throws at 2704x1520")
+    parser.add_argument("--other", type=int, default=6, help="left-handed/forehand/other-disc throws")
+    parser.add_argument("--cache", type=Path, default=Path("/tmp/trackkit_bench_release"))
+    parser.add_argument("-v", "--verbose", action="store_true")
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
+    args.cache.mkdir(parents=True, exist_ok=True)
+    report = {}
+    groups = {}
+    # sample preset: sessions of 4 throws, seeds 101.. (tests use other seeds)
+    rows = []
+    for k in range(math.ceil(args.sample / 4)):
+        n = min(4, args.sample - 4 * k)
+        folder = _session(args.cache, f"sample_{101 + k}", seed=101 + k, throws=n, preset="sample")
+        rows += _measure_session(folder, "right", "backhand", timing=False)
+    groups["sample"] = rows
+    rows = []
+    for k in range(args.full):
+        folder = _session(args.cache, f"full_{201 + k}", seed=201 + k, throws=1, preset="full")
+        rows += _measure_session(folder, "right", "backhand", timing=True)
+    groups["full"] = rows
+    rows = []
+    variants = [("left", "backhand", "cd1", "blue"), ("right", "forehand", "fd2", "pink"),
+                ("left", "forehand", "cd5", "white"), ("right", "backhand", "dd2", "red"),
+                ("right", "forehand", "cd1", "green"), ("left", "backhand", "fd2", "purple")]
+    for k in range(args.other):
+        hand, style, disc, colour = variants[k % len(variants)]
+        folder = _session(args.cache, f"other_{301 + k}", seed=301 + k, throws=1, preset="sample",
+                          handedness=hand, style=style, disc=disc, color=colour)
+        rows += _measure_session(folder, hand, style, timing=False)
+    groups["other"] = rows
+    for name, rows in groups.items():
+        if rows:
+            report[name] = _summary(rows)
+    print(json.dumps(report, indent=1))
+
+
+if __name__ == "__main__":
+    main()

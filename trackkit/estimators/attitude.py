@@ -1,0 +1,159 @@
+"""The disc's attitude at release from its silhouettes in every near camera.
+
+Each clean detection gives the area covariance of the disc's silhouette (pixels^2). For a
+candidate top normal ``n`` and the disc centre from the motion fit, the predicted covariance is
+that of the projected convex outline of the real disc shape (:mod:`.geometry`; rim thickness,
+perspective and lens distortion included), plus two nuisance terms per camera: a boundary
+offset of the segmentation (both semi-axes grow by ``delta`` pixels) and motion blur along the
+image velocity (exposure time).
+
+The normal is parametrised directly by the release definition: ``(roll, nose)`` with pitch and
+yaw from the motion fit, ``n = normal_from_release(roll, nose, pitch, yaw)``, so the fit returns
+the Table 1 angles; the uncertainty of pitch (and yaw) is propagated into nose (and roll)
+afterwards, since nose is the attitude *relative* to the velocity. Several starts cover the
+two-fold ambiguity of a single view (normal tilted toward or away from a camera).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+
+from .geometry import moments_to_ellipse, normal_from_release, projection_jacobian, silhouette_moments
+
+__all__ = ["AttitudeData", "AttitudeFit", "fit_attitude"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class AttitudeData:
+    """Clean detections of one camera for the attitude fit.
+
+    Attributes
+    ----------
+    camera : calibration.Camera
+    positions : ndarray, shape (N, 3), field m, disc centre (motion fit) at each detection
+    velocity_px : ndarray, shape (N, 2), pixels/s, image velocity of the disc
+    covariance : ndarray, shape (N, 2, 2), pixels^2, measured area covariance
+    scale : float
+        Working scale of the measurement (segmentation noise is per working pixel).
+    """
+
+    camera: object
+    positions: NDArray[np.float64]
+    velocity_px: NDArray[np.float64]
+    covariance: NDArray[np.float64]
+    scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class AttitudeFit:
+    """Result of :func:`fit_attitude`.
+
+    Attributes
+    ----------
+    roll, nose : float, rad
+    covariance : ndarray, shape (2, 2), rad^2 (fit only; pitch propagation is done by the caller)
+    normal : ndarray, shape (3,)
+    chi2 : float
+    used : dict of str to int
+    blur : dict of str to (float, float)
+        Fitted boundary offset (px) and exposure (s) per camera.
+    ok : bool
+    message : str
+    """
+
+    roll: float
+    nose: float
+    covariance: NDArray[np.float64]
+    normal: NDArray[np.float64]
+    chi2: float
+    used: dict
+    blur: dict
+    ok: bool
+    message: str = ""
+
+
+def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter: float = 0.211,
+                 starts: tuple[tuple[float, float], ...] | None = None) -> AttitudeFit:
+    """Fit roll and nose to the silhouettes of all cameras.
+
+    Parameters
+    ----------
+    data : list of AttitudeData
+    pitch, yaw : float
+        Launch angle and heading of the velocity (motion fit), rad.
+    diameter : float
+        Disc diameter, m.
+    starts : tuple of (roll, nose), optional
+        Starting points, rad (default a grid over +-60 deg roll, +-20 deg nose).
+
+    Returns
+    -------
+    AttitudeFit
+    """
+    data = [d for d in data if len(d.positions) >= 2]
+    if not data:
+        return AttitudeFit(math.nan, math.nan, np.full((2, 2), np.nan), np.full(3, np.nan), math.nan, {}, {},
+                           False, "no clean silhouettes for the attitude")
+    jacs = [projection_jacobian(d.camera, d.positions) for d in data]
+    # measured covariance noise: boundary noise (~0.15 working px) times the blob size
+    weights = []
+    for d in data:
+        size = np.sqrt(np.maximum(np.trace(d.covariance, axis1=1, axis2=2), 1e-6))
+        weights.append(1.0 / (0.25 / d.scale * 2.0 * size + 0.05 / d.scale ** 2))
+    n_cam = len(data)
+
+    def predict(x, k):
+        normal = normal_from_release(x[0], x[1], pitch, yaw)
+        _, cov = silhouette_moments(jacs[k], normal, diameter)
+        # boundary offset of the segmentation: both semi-axes grow by delta
+        axes, angle = moments_to_ellipse(cov)
+        a = axes[:, 0] + x[2 + 2 * k]
+        b = np.maximum(axes[:, 1] + x[2 + 2 * k], 0.05)
+        c, s_ = np.cos(angle), np.sin(angle)
+        rot = np.stack([np.stack([c, -s_], -1), np.stack([s_, c], -1)], -2)
+        cov = np.einsum("nij,nj,nkj->nik", rot, np.stack([a * a / 4, b * b / 4], -1), rot)
+        expo = x[3 + 2 * k]
+        v = data[k].velocity_px
+        return cov + (expo ** 2 / 12.0) * np.einsum("ni,nj->nij", v, v)
+
+    def residuals(x):
+        out = []
+        for k, d in enumerate(data):
+            diff = predict(x, k) - d.covariance
+            r = np.stack([diff[:, 0, 0], math.sqrt(2) * diff[:, 0, 1], diff[:, 1, 1]], axis=1)
+            out.append((r * weights[k][:, None]).ravel())
+            # weak priors on the nuisances: a boundary offset of a pixel, exposure below 1/250 s
+            out.append(np.array([x[2 + 2 * k] / (1.0 / d.scale), x[3 + 2 * k] / 4e-3]))
+        return np.concatenate(out)
+
+    if starts is None:
+        starts = tuple((math.radians(r), math.radians(n)) for r in (-45, -15, 15, 45) for n in (-12, 8))
+    best = None
+    lower = np.concatenate([[-1.5, -1.5], np.tile([-3.0, 0.0], n_cam)])
+    upper = np.concatenate([[1.5, 1.5], np.tile([3.0, 5e-3], n_cam)])
+    for s in starts:
+        x0 = np.concatenate([s, np.tile([0.3, 5e-4], n_cam)])
+        x0 = np.clip(x0, lower + 1e-9, upper - 1e-9)
+        sol = least_squares(residuals, x0, bounds=(lower, upper), method="trf", x_scale="jac", max_nfev=200)
+        if best is None or sol.cost < best.cost:
+            best = sol
+    sol = best
+    r = sol.fun
+    dof = max(r.size - sol.x.size, 1)
+    chi2 = float(r @ r / dof)
+    jtj = sol.jac.T @ sol.jac
+    cov = np.linalg.pinv(jtj)[:2, :2] * max(chi2, 1.0)
+    normal = normal_from_release(sol.x[0], sol.x[1], pitch, yaw)
+    used = {d.camera.name: int(len(d.positions)) for d in data}
+    blur = {d.camera.name: (float(sol.x[2 + 2 * k]), float(sol.x[3 + 2 * k])) for k, d in enumerate(data)}
+    ok = bool(np.all(np.isfinite(cov)) and abs(sol.x[0]) < 1.45 and abs(sol.x[1]) < 1.45)
+    return AttitudeFit(float(sol.x[0]), float(sol.x[1]), cov, normal, chi2, used, blur, ok,
+                       "" if ok else "attitude fit at its bounds")

@@ -1,0 +1,273 @@
+"""Geometry of a disc seen by a calibrated camera: silhouettes, their second moments, attitude.
+
+The disc is a solid of revolution (``simcore.geometry.profile_polyline``: ``(r, z)`` outline in
+the disc frame, symmetry axis ``+z`` = top normal). Its image is not an ellipse of a circle: the
+rim has a thickness (about 18 mm for a 211 mm driver), which matters most when the disc is seen
+nearly edge-on, as the side camera sees it. The estimators therefore compare measured blob
+moments with the moments of the *predicted silhouette* of the real shape:
+
+1. the disc's convex outline in 3D, ``outline_offsets``: the profile's convex hull revolved;
+2. linearised projection at the disc centre, ``projection_jacobian``: pixel offsets
+   ``du = J @ dX`` (2x3, pixels per metre, perspective and lens distortion included; the disc is
+   small against its distance, so the second-order terms are below 0.1 px);
+3. the silhouette polygon = convex hull of ``J @ offsets``; its area moments
+   (``silhouette_moments``) are what a segmentation mask measures.
+
+Frames: field frame (x downrange, y left, z up), metres; pixels in the camera's distorted image.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+import simcore
+from simcore.frames import body_axes
+
+__all__ = [
+    "outline_offsets",
+    "projection_jacobian",
+    "silhouette_moments",
+    "moments_to_ellipse",
+    "plane_basis",
+    "normal_from_release",
+    "roll_nose_from_normal",
+]
+
+_HULL_CACHE: dict[tuple[float, int], NDArray[np.float64]] = {}
+
+
+def _profile_hull(diameter: float) -> NDArray[np.float64]:
+    """Outer convex hull of the disc's ``(r, z)`` profile (r >= 0 side), shape (M, 2), m."""
+    rz = simcore.profile_polyline(simcore.DiscProfile().scaled(diameter))
+    pts = np.vstack([rz, rz * [-1.0, 1.0]]).astype(np.float32)
+    hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
+    hull = hull[hull[:, 0] >= 0.75 * diameter / 2]  # only the rim shapes the silhouette
+    if hull.shape[0] > 10:
+        # keep the extremes (top, bottom, outermost) and thin the rest evenly
+        keep = {int(np.argmax(hull[:, 1])), int(np.argmin(hull[:, 1])), int(np.argmax(hull[:, 0]))}
+        keep |= set(np.linspace(0, hull.shape[0] - 1, 8).astype(int).tolist())
+        hull = hull[sorted(keep)]
+    return hull
+
+
+def outline_offsets(diameter: float, azimuths: int = 48) -> NDArray[np.float64]:
+    """Points of the disc's convex outline in the disc frame.
+
+    Parameters
+    ----------
+    diameter : float
+        Outer diameter, m.
+    azimuths : int
+        Number of directions around the symmetry axis.
+
+    Returns
+    -------
+    ndarray, shape (azimuths * M, 3), m
+        Disc-frame points (x, y in the disc plane, z along the top normal) whose convex hull is
+        the disc's convex hull.
+    """
+    key = (round(float(diameter), 6), int(azimuths))
+    if key not in _HULL_CACHE:
+        hull = _profile_hull(diameter)
+        phi = np.linspace(0.0, 2 * np.pi, azimuths, endpoint=False)
+        # slightly enlarge r so the polygon (inscribed) keeps the circle's area moments
+        r = hull[:, 0][None, :] * math.sqrt((2 * np.pi / azimuths) / math.sin(2 * np.pi / azimuths))
+        z = np.broadcast_to(hull[:, 1][None, :], (azimuths, hull.shape[0]))
+        pts = np.stack([r * np.cos(phi)[:, None], r * np.sin(phi)[:, None], z], axis=-1)
+        _HULL_CACHE[key] = pts.reshape(-1, 3)
+    return _HULL_CACHE[key]
+
+
+def plane_basis(normal: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Right-handed orthonormal basis ``(e1, e2, n)`` with ``n`` along ``normal``.
+
+    Parameters
+    ----------
+    normal : ndarray, shape (..., 3)
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        Rows e1, e2, n (field frame); e1 = ``normalize(x_hat - (x_hat . n) n)`` (the plane's
+        downrange direction), e2 = n x e1.
+    """
+    n = np.asarray(normal, dtype=float)
+    n = n / np.linalg.norm(n, axis=-1, keepdims=True)
+    ref = np.broadcast_to(np.array([1.0, 0.0, 0.0]), n.shape)
+    e1 = ref - np.sum(ref * n, axis=-1, keepdims=True) * n
+    e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
+    e2 = np.cross(n, e1)
+    return np.stack([e1, e2, n], axis=-2)
+
+
+def projection_jacobian(camera, points: NDArray[np.float64], step: float = 1e-3) -> NDArray[np.float64]:
+    """d(pixel)/d(field point) of a camera at field points (central differences).
+
+    Parameters
+    ----------
+    camera : calibration.Camera
+    points : ndarray, shape (N, 3), field m
+    step : float
+        Difference step, m.
+
+    Returns
+    -------
+    ndarray, shape (N, 2, 3), pixels per metre
+    """
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    n = p.shape[0]
+    offsets = np.vstack([np.eye(3) * step, -np.eye(3) * step])
+    probe = (p[:, None, :] + offsets[None, :, :]).reshape(-1, 3)
+    px = camera.project(probe).reshape(n, 6, 2)
+    jac = (px[:, :3, :] - px[:, 3:, :]) / (2 * step)  # (N, 3, 2)
+    return np.transpose(jac, (0, 2, 1))
+
+
+def silhouette_moments(jacobians: NDArray[np.float64], normals: NDArray[np.float64],
+                       diameter: float, azimuths: int = 36) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Area, centroid offset and covariance of predicted disc silhouettes.
+
+    Parameters
+    ----------
+    jacobians : ndarray, shape (N, 2, 3), pixels per metre
+        Linearised projection at each disc centre (:func:`projection_jacobian`).
+    normals : ndarray, shape (N, 3) or (3,)
+        Disc top normal, field frame (unit).
+    diameter : float
+        m.
+
+    Returns
+    -------
+    offset : ndarray, shape (N, 2), pixels
+        Silhouette centroid minus the projected disc centre.
+    covariance : ndarray, shape (N, 2, 2), pixels^2
+        Second central area moments divided by the area.
+    """
+    jac = np.asarray(jacobians, dtype=float).reshape(-1, 2, 3)
+    normals = np.broadcast_to(np.asarray(normals, dtype=float), (jac.shape[0], 3))
+    local = outline_offsets(diameter, azimuths)
+    basis = plane_basis(normals)  # (N, 3, 3) rows e1 e2 n
+    pts3 = np.einsum("mk,nkj->nmj", local, basis)  # (N, M, 3) field offsets
+    pix = np.einsum("nij,nmj->nmi", jac, pts3)  # (N, M, 2)
+    return polygon_moments(_support_polygon(pix))
+
+
+_DIRECTIONS = np.stack([np.cos(np.linspace(0, 2 * np.pi, 72, endpoint=False)),
+                        np.sin(np.linspace(0, 2 * np.pi, 72, endpoint=False))])
+
+
+def _support_polygon(points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Convex outline of point sets as their support points in 72 directions, shape (N, 72, 2)."""
+    proj = points @ _DIRECTIONS  # (N, M, 72)
+    idx = np.argmax(proj, axis=1)  # (N, 72)
+    return np.take_along_axis(points, idx[..., None], axis=1)
+
+
+def polygon_moments(polygon: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Centroid and area covariance of closed polygons (vertices in order), vectorised.
+
+    Parameters
+    ----------
+    polygon : ndarray, shape (N, V, 2)
+
+    Returns
+    -------
+    centroid : ndarray, shape (N, 2)
+    covariance : ndarray, shape (N, 2, 2)
+    """
+    x, y = polygon[..., 0], polygon[..., 1]
+    x1, y1 = np.roll(x, -1, axis=-1), np.roll(y, -1, axis=-1)
+    cross = x * y1 - x1 * y
+    area = 0.5 * cross.sum(-1)
+    area = np.where(np.abs(area) > 1e-12, area, np.nan)
+    cx = ((x + x1) * cross).sum(-1) / (6 * area)
+    cy = ((y + y1) * cross).sum(-1) / (6 * area)
+    sxx = ((x * x + x * x1 + x1 * x1) * cross).sum(-1) / (12 * area)
+    syy = ((y * y + y * y1 + y1 * y1) * cross).sum(-1) / (12 * area)
+    sxy = ((x * y1 + 2 * x * y + 2 * x1 * y1 + x1 * y) * cross).sum(-1) / (24 * area)
+    cov = np.stack([np.stack([sxx - cx * cx, sxy - cx * cy], -1),
+                    np.stack([sxy - cx * cy, syy - cy * cy], -1)], -2)
+    return np.stack([cx, cy], -1), cov
+
+
+def moments_to_ellipse(covariance: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Semi-axes and orientation of the ellipse with the given area covariance.
+
+    Parameters
+    ----------
+    covariance : ndarray, shape (..., 2, 2), pixels^2
+
+    Returns
+    -------
+    axes : ndarray, shape (..., 2), pixels
+        (major, minor) semi-axes, ``2 * sqrt(eigenvalue)`` (exact for a filled ellipse).
+    angle : ndarray, shape (...,), rad
+        Direction of the major axis from image +x toward image +y, in (-pi/2, pi/2].
+    """
+    c = np.asarray(covariance, dtype=float)
+    a, b, d = c[..., 0, 0], c[..., 0, 1], c[..., 1, 1]
+    mean = 0.5 * (a + d)
+    diff = np.sqrt(np.maximum(0.25 * (a - d) ** 2 + b * b, 0.0))
+    lam1 = mean + diff
+    lam2 = np.maximum(mean - diff, 0.0)
+    angle = 0.5 * np.arctan2(2 * b, a - d)
+    return np.stack([2 * np.sqrt(lam1), 2 * np.sqrt(lam2)], axis=-1), angle
+
+
+def normal_from_release(roll, nose, pitch, yaw) -> NDArray[np.float64]:
+    """Disc top normal at release in the field frame, by ``simcore.release_attitude``'s definition.
+
+    Parameters
+    ----------
+    roll, nose, pitch, yaw : float or ndarray, rad
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+    """
+    heading = simcore.release_attitude_heading(roll, nose, pitch)
+    field = simcore.frames.heading_to_field_attitude(heading, yaw)
+    return body_axes(field)[..., 2, :]
+
+
+def roll_nose_from_normal(normal, pitch: float, yaw: float) -> tuple[float, float, float]:
+    """Invert the release definition: roll and nose whose release normal is ``normal``.
+
+    Parameters
+    ----------
+    normal : array_like, shape (3,)
+        Measured disc top normal, field frame.
+    pitch, yaw : float
+        Launch angle and heading of the velocity, rad.
+
+    Returns
+    -------
+    roll, nose : float, rad
+    residual : float
+        Angle between the reached normal and ``normal``, rad (0 unless ``normal`` is unreachable
+        within (-90, 90) degrees of roll and nose).
+    """
+    target = np.asarray(normal, dtype=float)
+    target = target / np.linalg.norm(target)
+    # first guess in the heading frame: roll tips the normal toward +y_h, nose up toward -x_h
+    c, s = math.cos(yaw), math.sin(yaw)
+    nh = np.array([c * target[0] + s * target[1], -s * target[0] + c * target[1], target[2]])
+    x = np.array([math.atan2(nh[1], nh[2]), -math.asin(float(np.clip(nh[0], -1, 1))) - pitch])
+    for _ in range(30):
+        f = normal_from_release(x[0], x[1], pitch, yaw) - target
+        h = 1e-6
+        jr = (normal_from_release(x[0] + h, x[1], pitch, yaw) - normal_from_release(x[0] - h, x[1], pitch, yaw)) / (2 * h)
+        jn = (normal_from_release(x[0], x[1] + h, pitch, yaw) - normal_from_release(x[0], x[1] - h, pitch, yaw)) / (2 * h)
+        jac = np.column_stack([jr, jn])
+        step, *_ = np.linalg.lstsq(jac, -f, rcond=None)
+        x = x + step
+        x = np.clip(x, -1.55, 1.55)
+        if np.max(np.abs(step)) < 1e-12:
+            break
+    reached = normal_from_release(x[0], x[1], pitch, yaw)
+    residual = float(np.arccos(np.clip(reached @ target, -1.0, 1.0)))
+    return float(x[0]), float(x[1]), residual

@@ -1,0 +1,173 @@
+"""Spin from the dark line on the disc's bottom plate, seen by the ground camera.
+
+For each clean ground-camera frame the bottom plate is sampled *in the disc's own plane*: points
+``C + rho (cos(theta) e1 + sin(theta) e2) + z_plate n`` (disc centre ``C`` from the motion fit,
+normal ``n`` from the attitude fit, ``(e1, e2, n)`` a fixed right-handed basis) are projected
+through the calibrated camera and the image is sampled there. This maps the tilted, moving disc
+back to a circle exactly (no affine approximation), so the angle of the line is measured in one
+fixed frame for every frame. The line is a diameter: it looks the same after half a turn, so its
+angle is the phase of the second angular harmonic of the ring profile (mod pi).
+
+Angles are unwrapped against the rate predicted from a periodogram of ``exp(2 i theta)``
+(the spectral estimate, kept as a cross-check), then fitted with a straight line against the
+frames' field times (sub-frame: real timestamps). A positive slope is counter-clockwise about
+the top normal, i.e. counter-clockwise seen from above (``spin_direction = -1``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from .geometry import plane_basis
+
+__all__ = ["SpinFit", "line_angles", "fit_spin", "periodogram_rate"]
+
+#: Height of the flight plate's underside above the disc's centre of mass, as a fraction of the
+#: diameter (default driver profile: about 4 mm for 211 mm).
+PLATE_Z = 0.004 / 0.211
+
+
+@dataclass(frozen=True)
+class SpinFit:
+    """Result of :func:`fit_spin`.
+
+    Attributes
+    ----------
+    rate : float
+        Spin magnitude, rad/s.
+    rate_sigma : float
+        Its 1-sigma uncertainty from the fit, rad/s.
+    direction : int
+        +1 clockwise seen from above, -1 counter-clockwise (``ReleaseParameters.spin_direction``).
+    spectral_rate : float
+        Periodogram estimate, rad/s.
+    frames : int
+        Frames used.
+    rms : float
+        RMS of the angle residuals, rad.
+    ok : bool
+    message : str
+    """
+
+    rate: float
+    rate_sigma: float
+    direction: int
+    spectral_rate: float
+    frames: int
+    rms: float
+    ok: bool
+    message: str = ""
+
+
+def line_angles(images: NDArray[np.uint8], origin: tuple[int, int], scale: float, camera,
+                centres: NDArray[np.float64], normal: NDArray[np.float64], diameter: float,
+                plate_fraction: tuple[float, float] = (0.15, 0.7)) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Angle of the plate line in each frame, in the plane basis of ``normal``.
+
+    Parameters
+    ----------
+    images : ndarray, shape (N, h, w, 3), uint8
+        Working crops (see :class:`trackkit.estimators.tracking.DiscObservations`).
+    origin : (int, int)
+        Full-resolution pixel of the crops' top-left corner.
+    scale : float
+        Working scale of the crops.
+    camera : calibration.Camera
+    centres : ndarray, shape (N, 3), field m
+    normal : ndarray, shape (3,)
+    diameter : float, m
+
+    Returns
+    -------
+    angle : ndarray, shape (N,), rad in [0, pi)
+    strength : ndarray, shape (N,)
+        Relative depth of the line (second-harmonic amplitude over the mean level); NaN where
+        the plate left the crop.
+    """
+    basis = plane_basis(normal)
+    radius = diameter / 2 * 0.8  # the flight plate inside the rim
+    thetas = np.linspace(0.0, 2 * np.pi, 180, endpoint=False)
+    rhos = np.linspace(plate_fraction[0], plate_fraction[1], 8) * radius
+    ring = (rhos[:, None, None] * (np.cos(thetas)[None, :, None] * basis[0] + np.sin(thetas)[None, :, None] * basis[1])
+            + PLATE_Z * diameter * basis[2]).reshape(-1, 3)
+    n = images.shape[0]
+    angle = np.full(n, np.nan)
+    strength = np.full(n, np.nan)
+    for i in range(n):
+        px = camera.project(centres[i] + ring)
+        wx = (px[:, 0] - origin[0] + 0.5) * scale - 0.5
+        wy = (px[:, 1] - origin[1] + 0.5) * scale - 0.5
+        h, w = images.shape[1:3]
+        if not (np.all(np.isfinite(wx)) and wx.min() >= 0 and wy.min() >= 0 and wx.max() <= w - 1 and wy.max() <= h - 1):
+            continue
+        gray = cv2.cvtColor(images[i], cv2.COLOR_BGR2GRAY).astype(np.float32)
+        vals = cv2.remap(gray, wx.astype(np.float32).reshape(1, -1), wy.astype(np.float32).reshape(1, -1),
+                         cv2.INTER_LINEAR).reshape(rhos.size, thetas.size).mean(axis=0)
+        z = np.sum(vals * np.exp(-2j * thetas))
+        # dark line: the profile's minimum is at the line, half a period from the harmonic's peak
+        angle[i] = (np.angle(z) / 2 + np.pi / 2) % np.pi
+        strength[i] = 2 * abs(z) / vals.size / max(float(vals.mean()), 1.0)
+    return angle, strength
+
+
+def periodogram_rate(t: NDArray[np.float64], angle: NDArray[np.float64], *, low: float = 10.0,
+                     high: float = 450.0) -> float:
+    """Rate (rad/s, signed: + counter-clockwise) maximising the periodogram of exp(2 i angle)."""
+    omega = np.linspace(-high, high, 4001)
+    omega = omega[np.abs(omega) >= low]
+    signal = np.exp(2j * angle)
+    power = np.abs(np.exp(-2j * omega[:, None] * t[None, :]) @ signal)
+    return float(omega[int(np.argmax(power))])
+
+
+def fit_spin(t: NDArray[np.float64], angle: NDArray[np.float64], frame_period: float) -> SpinFit:
+    """Unwrap line angles (mod pi) and fit their rate.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,), s, field times of the frames
+    angle : ndarray, shape (N,), rad mod pi
+    frame_period : float, s (nominal, for the frames-per-revolution figure's caller)
+
+    Returns
+    -------
+    SpinFit
+    """
+    ok = np.isfinite(angle)
+    t, angle = t[ok], angle[ok]
+    if t.size < 4:
+        return SpinFit(math.nan, math.nan, 0, math.nan, int(t.size), math.nan, False,
+                       f"spin: the plate line was measured in only {t.size} frames (need 4)")
+    spectral = periodogram_rate(t, angle)
+    # unwrap against the spectral prediction: robust to dropped frames and fast spin
+    unwrapped = np.empty_like(angle)
+    unwrapped[0] = angle[0]
+    for i in range(1, angle.size):
+        pred = unwrapped[i - 1] + spectral * (t[i] - t[i - 1])
+        unwrapped[i] = angle[i] + np.pi * np.round((pred - angle[i]) / np.pi)
+    A = np.column_stack([np.ones_like(t), t - t.mean()])
+    coef, *_ = np.linalg.lstsq(A, unwrapped, rcond=None)
+    res = unwrapped - A @ coef
+    # one robust pass: drop frames off by more than 4 MAD (a hand or blur hiding the line)
+    mad = 1.48 * np.median(np.abs(res)) + 1e-3
+    keep = np.abs(res) < 4 * mad + 0.02
+    if keep.sum() >= 4 and keep.sum() < keep.size:
+        A, unwrapped, t = A[keep], unwrapped[keep], t[keep]
+        coef, *_ = np.linalg.lstsq(A, unwrapped, rcond=None)
+        res = unwrapped - A @ coef
+    dof = max(t.size - 2, 1)
+    s2 = max(float(res @ res / dof), (0.5 * math.pi / 180) ** 2)
+    cov = np.linalg.inv(A.T @ A) * s2
+    rate = float(coef[1])
+    sigma = float(math.sqrt(cov[1, 1]))
+    rms = float(np.sqrt(np.mean(res ** 2)))
+    agree = abs(abs(spectral) - abs(rate)) < max(0.1 * abs(rate), 6 * sigma, 2 * math.pi / (float(np.ptp(t)) + frame_period) / 2)
+    okfit = bool(rms < 0.15 and agree and abs(rate) > 5.0)
+    msg = "" if okfit else (f"spin fit poor: rms {math.degrees(rms):.1f} deg, line fit {rate:.1f} rad/s vs "
+                            f"periodogram {spectral:.1f} rad/s")
+    return SpinFit(abs(rate), sigma, -1 if rate > 0 else 1, abs(spectral), int(t.size), rms, okfit, msg)

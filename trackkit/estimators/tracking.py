@@ -1,0 +1,460 @@
+"""Finding and following the disc in one near camera's video.
+
+Two passes over the video, both through :mod:`trackkit.video` (real timestamps):
+
+1. **Search** (every frame decoded, luma only, a region of interest at reduced resolution): the
+   region is where a disc released near the field origin can fly in the first 0.2 s
+   (calibrated camera + a fan of plausible releases); a temporal-median background, frame-wise
+   foreground blobs of a disc's size, and greedy constant-velocity linking give the flight
+   track: the longest fast track that starts near the predicted release pixel.
+2. **Measure** (colour, only the frames around the release, only the rectangle the disc crosses,
+   at a working scale that keeps the disc around 50 px): median background of that stack, the
+   disc's chromaticity learned from the clean search detections, a mask of disc-coloured
+   foreground around the predicted position, and its area moments (centroid, covariance, area)
+   with sub-pixel boundaries (soft alpha on the boundary band). A detection touching other
+   foreground (the hand, the arm) is flagged ``contact``.
+
+All pixel coordinates are full-resolution distorted pixels of the camera.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from trackkit.video import VideoError, probe, read_frames, read_timestamps
+
+__all__ = ["SearchResult", "DiscObservations", "search_flight", "measure_disc", "flight_fan"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """Coarse flight track of the search pass.
+
+    Attributes
+    ----------
+    frames : ndarray, shape (N,), int
+        Frame indices of the track.
+    pts : ndarray, shape (N,), s
+    centre : ndarray, shape (N, 2), full-resolution pixels
+    area : ndarray, shape (N,), full-resolution pixels^2
+    status : str
+        ``"ok"`` or why no track was found.
+    all_pts : ndarray, shape (M,), s
+        Timestamps of every frame of the video.
+    decode_seconds : float
+        Wall time of the pass.
+    """
+
+    frames: NDArray[np.int64]
+    pts: NDArray[np.float64]
+    centre: NDArray[np.float64]
+    area: NDArray[np.float64]
+    status: str
+    all_pts: NDArray[np.float64]
+    truncated: str = ""
+
+
+@dataclass(frozen=True)
+class DiscObservations:
+    """Per-frame measurements of the disc in one camera (measure pass).
+
+    Attributes
+    ----------
+    frames : ndarray, shape (N,), int
+    pts : ndarray, shape (N,), s, video time
+    found : ndarray, shape (N,), bool
+    centre : ndarray, shape (N, 2), pixels (NaN where not found)
+    covariance : ndarray, shape (N, 2, 2), pixels^2, area covariance of the silhouette
+    area : ndarray, shape (N,), pixels^2
+    contact : ndarray, shape (N,), bool
+        The disc blob touches other foreground (hand/arm) or is clipped by the ROI/image.
+    sigma : ndarray, shape (N,), pixels
+        Expected centroid noise of each detection.
+    scale : float
+        Working scale of the measurement pass (1 = full resolution).
+    crops : dict
+        ``{"origin": (x0, y0) full-res px, "scale": s, "images": (N, h, w, 3) uint8,
+        "background": (h, w, 3) uint8}``: the working stack, kept for the spin estimator and
+        overlays.
+    """
+
+    frames: NDArray[np.int64]
+    pts: NDArray[np.float64]
+    found: NDArray[np.bool_]
+    centre: NDArray[np.float64]
+    covariance: NDArray[np.float64]
+    area: NDArray[np.float64]
+    contact: NDArray[np.bool_]
+    sigma: NDArray[np.float64]
+    scale: float
+    crops: dict = field(default_factory=dict, repr=False)
+    status: str = "ok"
+
+
+# ------------------------------------------------------------------------------ fan prediction
+def flight_fan(camera, release_height: float, diameter: float, *, times=None) -> tuple[NDArray, NDArray, NDArray]:
+    """Pixels and sizes where a disc released near the field origin can be.
+
+    Parameters
+    ----------
+    camera : calibration.Camera
+    release_height : float, m
+    diameter : float, m
+    times : ndarray, optional
+        Field times after release to sample, s (default 0..0.2 s).
+
+    Returns
+    -------
+    pixels : ndarray, shape (N, 2)
+        Distorted pixels of sampled positions inside the image.
+    diam_px : ndarray, shape (N,)
+        Expected apparent disc diameter (px) at those positions.
+    t : ndarray, shape (N,)
+        Field time of each sample.
+    """
+    times = np.linspace(0.0, 0.2, 9) if times is None else np.asarray(times, float)
+    rng = np.random.default_rng(0)
+    n = 400
+    yaw = np.radians(rng.uniform(-45, 45, n))
+    pitch = np.radians(rng.uniform(-10, 30, n))
+    speed = rng.uniform(12, 36, n)
+    p0 = np.column_stack([rng.uniform(-0.5, 0.5, n), rng.uniform(-0.6, 0.6, n),
+                          release_height + rng.uniform(-0.4, 0.4, n)])
+    v = speed[:, None] * np.column_stack([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)])
+    pos = p0[None] + v[None] * times[:, None, None] + 0.5 * np.array([0, 0, -9.81]) * times[:, None, None] ** 2
+    pos = pos.reshape(-1, 3)
+    t = np.repeat(times, n)
+    px = camera.project(pos)
+    ok = np.all(np.isfinite(px), axis=1) & camera.in_image(px)
+    dist = np.linalg.norm(pos - camera.center, axis=1)
+    f = float(camera.K[0, 0])
+    # the fisheye compresses off-axis: local scale from the projection of a small offset
+    off = camera.project(pos + 0.01 * np.array([0.0, 0.0, 1.0]))
+    local = np.linalg.norm(off - px, axis=1) / 0.01 * dist
+    local = np.where(np.isfinite(local), local, f)
+    diam = diameter * np.maximum(local, 0.3 * f) / np.maximum(dist, 0.1)
+    return px[ok], diam[ok], t[ok]
+
+
+# ------------------------------------------------------------------------------ search pass
+def _roi_from(pixels: NDArray, size: tuple[int, int], margin: float) -> tuple[int, int, int, int]:
+    w, h = size
+    x0 = int(max(0, math.floor(pixels[:, 0].min() - margin)))
+    y0 = int(max(0, math.floor(pixels[:, 1].min() - margin)))
+    x1 = int(min(w, math.ceil(pixels[:, 0].max() + margin)))
+    y1 = int(min(h, math.ceil(pixels[:, 1].max() + margin)))
+    return x0, y0, x1, y1
+
+
+def _link(cands: list[NDArray], frame_gap_max: int = 2, min_step: float = 0.5, max_step: float = 200.0
+          ) -> list[list[tuple[int, int]]]:
+    """Greedy constant-velocity tracks through per-frame candidates.
+
+    cands[k]: (M_k, 3) rows (x, y, area) in working pixels. Returns tracks as lists of
+    (frame_position, candidate_index).
+    """
+    tracks: list[list[tuple[int, int]]] = []
+    used = [np.zeros(len(c), bool) for c in cands]
+    n = len(cands)
+    for k in range(n - 1):
+        for i in range(len(cands[k])):
+            if used[k][i]:
+                continue
+            best = None
+            for j in range(len(cands[k + 1])):
+                d = np.linalg.norm(cands[k + 1][j, :2] - cands[k][i, :2])
+                ratio = cands[k + 1][j, 2] / max(cands[k][i, 2], 1.0)
+                if min_step <= d <= max_step and 0.4 < ratio < 2.5 and (best is None or d < best[0]):
+                    best = (d, j)
+            if best is None:
+                continue
+            track = [(k, i), (k + 1, best[1])]
+            pos = [cands[k][i, :2], cands[k + 1][best[1], :2]]
+            kk = k + 1
+            misses = 0
+            while kk + 1 < n and misses <= frame_gap_max:
+                vel = pos[-1] - pos[-2] if len(pos) >= 2 else np.zeros(2)
+                steps = (kk + 1) - track[-1][0]
+                pred = pos[-1] + vel / max(track[-1][0] - track[-2][0], 1) * steps
+                gate = max(3.0, 0.35 * np.linalg.norm(vel)) * steps
+                c = cands[kk + 1]
+                if len(c):
+                    d = np.linalg.norm(c[:, :2] - pred, axis=1)
+                    j = int(np.argmin(d))
+                    ratio = c[j, 2] / max(cands[track[-1][0]][track[-1][1], 2], 1.0)
+                    if d[j] < gate and 0.33 < ratio < 3.0:
+                        track.append((kk + 1, j))
+                        pos.append(c[j, :2])
+                        misses = 0
+                        kk += 1
+                        continue
+                misses += 1
+                kk += 1
+            if len(track) >= 4:
+                for (a, b) in track:
+                    used[a][b] = True
+                tracks.append(track)
+    return tracks
+
+
+def search_flight(path, camera, *, release_height: float = 1.5, diameter: float = 0.211,
+                  strict: bool = False) -> SearchResult:
+    """Search pass: find the disc's flight in a near camera's video.
+
+    Parameters
+    ----------
+    path : path-like
+        Video file.
+    camera : calibration.Camera
+    release_height, diameter : float, m
+
+    Returns
+    -------
+    SearchResult
+        ``status`` says why no track was found; video problems raise
+        :class:`trackkit.video.VideoError` (naming the file).
+    """
+    info = probe(path)
+    if (info.width, info.height) != tuple(camera.size):
+        raise VideoError(info.path, f"frame size {info.width}x{info.height} does not match the "
+                         f"calibration of camera {camera.name!r} ({camera.size[0]}x{camera.size[1]})")
+    all_pts = read_timestamps(path, strict=False)
+    fan_px, fan_d, _ = flight_fan(camera, release_height, diameter)
+    empty = SearchResult(np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 2)), np.zeros(0), "", all_pts)
+    if fan_px.shape[0] < 10:
+        return _replace(empty, status="the release region is not in this camera's view")
+    d_med = float(np.median(fan_d))
+    roi = _roi_from(fan_px, camera.size, margin=1.5 * float(fan_d.max()))
+    q = max(1, int(d_med // 14))
+    images = []
+    frames = []
+    pts = []
+    x0, y0, x1, y1 = roi
+    reader = read_frames(path, gray=True, strict=False)
+    with reader:
+        for frame in reader:
+            crop = frame.image[y0:y1, x0:x1]
+            if q > 1:
+                crop = cv2.resize(crop, ((x1 - x0) // q, (y1 - y0) // q), interpolation=cv2.INTER_AREA)
+            images.append(crop)
+            frames.append(frame.index)
+            pts.append(frame.pts)
+    truncated = str(reader.error) if reader.truncated else ""
+    if len(images) < 8:
+        return _replace(empty, status=f"only {len(images)} frames decoded", truncated=truncated)
+    stack = np.stack(images)
+    sample = stack[np.linspace(0, len(stack) - 1, min(len(stack), 31)).astype(int)]
+    background = np.median(sample, axis=0).astype(np.float32)
+    bg_level = float(np.median(background)) + 1e-3
+    area_max = 2.5 * math.pi / 4 * (float(fan_d.max()) / q) ** 2
+    area_min = max(3.0, 0.02 * math.pi / 4 * (float(fan_d.min()) / q) ** 2)
+    cands = []
+    kernel = np.ones((2, 2), np.uint8)
+    kernel3 = np.ones((3, 3), np.uint8)
+    for img in stack:
+        # exposure gain changes from frame to frame: compare with the background scaled to it
+        gain = float(np.median(img[::4, ::4])) / bg_level
+        diff = np.abs(img.astype(np.float32) - gain * background)
+        noise = 1.48 * float(np.median(diff[::4, ::4])) + 1.0
+        mask = (diff > max(10.0, 4.0 * noise)).astype(np.uint8)
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel3)
+        n, labels, stats, cent = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        areas = stats[1:, cv2.CC_STAT_AREA]
+        bx, by = stats[1:, cv2.CC_STAT_LEFT], stats[1:, cv2.CC_STAT_TOP]
+        bw, bh = stats[1:, cv2.CC_STAT_WIDTH], stats[1:, cv2.CC_STAT_HEIGHT]
+        inside = (bx > 0) & (by > 0) & (bx + bw < mask.shape[1]) & (by + bh < mask.shape[0])
+        keep = np.flatnonzero((areas >= area_min) & (areas <= area_max) & inside)
+        if keep.size > 25:
+            keep = keep[np.argsort(areas[keep])[::-1][:25]]
+        good = []
+        for i in keep:
+            # a disc is a filled ellipse: its area matches the ellipse of its second moments
+            sub = (labels[by[i]:by[i] + bh[i], bx[i]:bx[i] + bw[i]] == i + 1).astype(np.uint8)
+            m = cv2.moments(sub, binaryImage=True)
+            det = (m["mu20"] * m["mu02"] - m["mu11"] ** 2) / m["m00"] ** 2
+            fill = m["m00"] / (4 * math.pi * math.sqrt(max(det, 1e-9)))
+            if fill > 0.7:
+                good.append(i)
+        keep = np.asarray(good, dtype=int)
+        rows = np.column_stack([cent[1:][keep], areas[keep]]).astype(float) if keep.size else np.zeros((0, 3))
+        cands.append(rows)
+    tracks = _link(cands, max_step=2.5 * float(fan_d.max()) / q + 60.0 / q)
+    if not tracks:
+        return _replace(empty, status="disc not found: no moving disc-sized blob in the release region",
+                        truncated=truncated)
+    release_px = camera.project(np.array([[0.0, 0.0, release_height]]))[0]
+    near = 1.2 * float(np.max(fan_d)) * 4  # ~1 m around the release point
+
+    def score(track):
+        start = cands[track[0][0]][track[0][1], :2] * q + (x0, y0)
+        dist = np.linalg.norm(start - release_px) if np.all(np.isfinite(release_px)) else 0.0
+        path_len = np.linalg.norm(cands[track[-1][0]][track[-1][1], :2] - cands[track[0][0]][track[0][1], :2])
+        return len(track) * (1.0 if dist < near else 0.3) * (1.0 if path_len > 3 else 0.2)
+
+    best = max(tracks, key=score)
+    idx = np.array([a for a, _ in best])
+    cen = np.array([cands[a][b, :2] for a, b in best]) * q + (x0, y0) + (q - 1) / 2.0
+    area = np.array([cands[a][b, 2] for a, b in best]) * q * q
+    return SearchResult(np.asarray(frames)[idx], np.asarray(pts)[idx], cen, area, "ok", all_pts, truncated)
+
+
+def _replace(result, **changes):
+    import dataclasses
+    return dataclasses.replace(result, **changes)
+
+
+# ------------------------------------------------------------------------------ measure pass
+def _predict(search: SearchResult, pts: NDArray) -> NDArray:
+    """Search-track position at times ``pts`` (linear interpolation, linear extrapolation)."""
+    t = search.pts
+    out = np.column_stack([np.interp(pts, t, search.centre[:, i]) for i in range(2)])
+    k = min(4, len(t) - 1)
+    if k >= 1:
+        v0 = (search.centre[k] - search.centre[0]) / (t[k] - t[0])
+        early = pts < t[0]
+        out[early] = search.centre[0] + (pts[early] - t[0])[:, None] * v0
+        v1 = (search.centre[-1] - search.centre[-1 - k]) / (t[-1] - t[-1 - k])
+        late = pts > t[-1]
+        out[late] = search.centre[-1] + (pts[late] - t[-1])[:, None] * v1
+    return out
+
+
+def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after: int = 44,
+                 diameter: float = 0.211) -> DiscObservations:
+    """Measure pass: colour moments of the disc in the frames around its release.
+
+    Parameters
+    ----------
+    path : path-like
+    camera : calibration.Camera
+    search : SearchResult
+        From :func:`search_flight` (status ``"ok"``).
+    before, after : int
+        Frames decoded before the first search detection and after it.
+
+    Returns
+    -------
+    DiscObservations
+    """
+    all_pts = search.all_pts
+    first = int(np.searchsorted(all_pts, search.pts[0] - 1e-6))
+    lo = max(0, first - before)
+    hi = min(len(all_pts) - 1, first + after)
+    period = float(np.median(np.diff(all_pts))) if len(all_pts) > 1 else 1 / 240
+    want_pts = all_pts[lo:hi + 1]
+    pred = _predict(search, want_pts)
+    ref_area = float(np.median(search.area[len(search.area) // 3:]))
+    d_px = 2 * math.sqrt(max(ref_area, 4.0) / math.pi)
+    scale = min(1.0, 56.0 / d_px)
+    w, h = camera.size
+    ok = np.all(np.isfinite(pred), axis=1)
+    margin = 1.6 * max(d_px, 12.0) + 8
+    x0 = int(max(0, np.floor(pred[ok, 0].min() - margin)))
+    y0 = int(max(0, np.floor(pred[ok, 1].min() - margin)))
+    x1 = int(min(w, np.ceil(pred[ok, 0].max() + margin)))
+    y1 = int(min(h, np.ceil(pred[ok, 1].max() + margin)))
+    sw, sh = max(1, int(round((x1 - x0) * scale))), max(1, int(round((y1 - y0) * scale)))
+    images, frames, pts = [], [], []
+    reader = read_frames(path, start=float(want_pts[0]), stop=float(want_pts[-1]) + 0.5 * period, strict=False)
+    with reader:
+        for frame in reader:
+            crop = frame.image[y0:y1, x0:x1]
+            if scale < 1.0:
+                crop = cv2.resize(crop, (sw, sh), interpolation=cv2.INTER_AREA)
+            images.append(np.ascontiguousarray(crop))
+            frames.append(frame.index)
+            pts.append(frame.pts)
+    n = len(images)
+    nan2 = np.full((n, 2), np.nan)
+    if n < 4:
+        return DiscObservations(np.asarray(frames, np.int64), np.asarray(pts), np.zeros(n, bool), nan2,
+                                np.full((n, 2, 2), np.nan), np.full(n, np.nan), np.zeros(n, bool),
+                                np.full(n, np.nan), scale, {}, status="too few frames around the release")
+    stack = np.stack(images)
+    pts = np.asarray(pts)
+    sample = stack[np.linspace(0, n - 1, min(n, 15)).astype(int)]
+    background = np.median(sample, axis=0).astype(np.float32)
+    bg_level = float(np.median(background)) + 1e-3
+    pred = _predict(search, pts)
+    pred_w = (pred - (x0, y0)) * scale + (scale - 1) / 2 * 0  # working coordinates
+    found = np.zeros(n, bool)
+    contact = np.zeros(n, bool)
+    centre = np.full((n, 2), np.nan)
+    cov = np.full((n, 2, 2), np.nan)
+    area = np.full(n, np.nan)
+    sigma = np.full(n, np.nan)
+    ref_w = ref_area * scale * scale
+    k3 = np.ones((3, 3), np.uint8)
+    for i in range(n):
+        img = stack[i].astype(np.float32)
+        gain = float(np.median(stack[i][::3, ::3])) / bg_level
+        diff = np.abs(img - gain * background).max(axis=2)
+        noise = 1.48 * float(np.median(diff[::2, ::2])) + 1.0
+        thr = max(10.0, 4.0 * noise)
+        mask = (diff > thr).astype(np.uint8)
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, k3)
+        count, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        if count <= 1 or not np.all(np.isfinite(pred_w[i])):
+            continue
+        px, py = pred_w[i]
+        gate = max(0.8 * d_px * scale, 6.0)
+        dist = np.linalg.norm(cents[1:] - pred_w[i], axis=1)
+        inside = np.zeros(count - 1, bool)
+        ix, iy = int(round(px)), int(round(py))
+        if 0 <= iy < mask.shape[0] and 0 <= ix < mask.shape[1] and labels[iy, ix] > 0:
+            inside[labels[iy, ix] - 1] = True
+        cand = np.flatnonzero((dist < gate) | inside)
+        if cand.size == 0:
+            continue
+        j = int(cand[np.argmin(dist[cand])]) + 1
+        comp = (labels == j).astype(np.uint8)
+        # fill holes (the dark line on the bottom plate, highlights)
+        contours, _ = cv2.findContours(comp, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        filled = np.zeros_like(comp)
+        cv2.drawContours(filled, contours, -1, 1, thickness=-1)
+        interior = cv2.erode(filled, k3)
+        band = cv2.dilate(filled, k3) - interior
+        core = diff[interior > 0]
+        contrast = float(np.median(core)) if core.size >= 4 else float(diff[filled > 0].max())
+        alpha = interior.astype(np.float32)
+        bmask = band > 0
+        alpha[bmask] = np.clip((diff[bmask] - 0.5 * noise) / max(contrast - 0.5 * noise, 1.0), 0.0, 1.0)
+        m = cv2.moments(alpha)
+        if m["m00"] <= 1.0:
+            continue
+        cx, cy = m["m10"] / m["m00"], m["m01"] / m["m00"]
+        c = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"]
+        sx, sy, bw_, bh_ = stats[j, 0], stats[j, 1], stats[j, 2], stats[j, 3]
+        clipped = sx <= 0 or sy <= 0 or sx + bw_ >= mask.shape[1] or sy + bh_ >= mask.shape[0]
+        # other foreground components reaching within 2 px of the disc (the hand, the arm)
+        zone = cv2.dilate(filled, k3, iterations=2) > 0
+        near_labels = np.unique(labels[zone & (labels != j) & (labels > 0)])
+        touching = bool(near_labels.size and
+                        stats[near_labels, cv2.CC_STAT_AREA].max() > max(6.0, 0.3 * m["m00"]))
+        found[i] = True
+        contact[i] = bool(clipped or touching)
+        # back to full-resolution pixels: working pixel centre u_w = (u - x0 + 0.5) * s - 0.5
+        centre[i] = (np.array([cx, cy]) + 0.5) / scale - 0.5 + (x0, y0)
+        cov[i] = c / scale ** 2
+        area[i] = m["m00"] / scale ** 2
+        # centroid noise: boundary noise over the perimeter, plus compression (~0.1 px)
+        perim = max(2 * math.pi * math.sqrt(m["m00"] / math.pi), 4.0)
+        sigma[i] = (math.sqrt(perim) * noise / max(contrast, 1.0) / math.sqrt(m["m00"]) * 1.5 + 0.05) / scale
+    # a detection much larger than the clean ones that follow it is the disc merged with the hand
+    clean = np.flatnonzero(found & ~contact)
+    for i in np.flatnonzero(found):
+        later = clean[clean > i][:6]
+        if later.size >= 2 and not 0.5 < area[i] / float(np.median(area[later])) < 1.5:
+            contact[i] = True  # merged with the hand (too big) or a fragment (too small)
+    crops = {"origin": (x0, y0), "scale": scale, "images": stack, "background": background.astype(np.uint8)}
+    status = "ok" if found.sum() >= 4 else "disc not found in the measurement frames"
+    return DiscObservations(np.asarray(frames, np.int64), pts, found, centre, cov, area, contact, sigma,
+                            scale, crops, status)

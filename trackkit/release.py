@@ -1,0 +1,421 @@
+"""Release parameters of a throw, measured automatically from its near cameras.
+
+>>> from trackkit.release import measure_release
+>>> m = measure_release(session / "throws" / "01", cameras, release_height=1.5)  # doctest: +SKIP
+>>> m.parameters["speed_mps"].value, m.parameters["speed_mps"].uncertainty        # doctest: +SKIP
+>>> m.row()                                    # a row of release.csv           # doctest: +SKIP
+
+How (details in ``docs/estimators.md``):
+
+1. per camera (``back``, ``side``, ``ground``): find the disc's flight (search pass over every
+   frame, luma, reduced region), then measure the disc's silhouette moments in colour around
+   the release only (:mod:`trackkit.estimators.tracking`);
+2. one motion fit over all cameras' centroids (3D ballistic-with-drag over the first 0.15 s,
+   per-camera clock offsets, release at the field origin): speed, pitch, yaw, release point and
+   each camera's release instant (:mod:`trackkit.estimators.motion`);
+3. one attitude fit over all cameras' silhouettes (real disc outline, perspective, lens):
+   roll and nose by inverting ``simcore.release_attitude`` (:mod:`trackkit.estimators.attitude`);
+4. spin from the plate line in the ground camera, sampled in the disc's plane
+   (:mod:`trackkit.estimators.spin`).
+
+Each value carries a 1-sigma uncertainty (fit covariance scaled by the residuals, times a
+coverage factor calibrated on rendered throws, :data:`COVERAGE_FACTORS`) and its provenance.
+Anything expected to fail (disc not found, too few frames, poor fit, missing camera or
+calibration, unreadable video) leaves that value NaN with a reason and never stops the others.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+import simcore
+from trackkit.columns import MESSAGE, RELEASE_PARAMETERS, STATUS, THROW, uncertainty_column
+from trackkit.estimators.attitude import AttitudeData, fit_attitude
+from trackkit.estimators.geometry import roll_nose_from_normal
+from trackkit.estimators.motion import CameraTrackData, apparent_major, fit_motion
+from trackkit.estimators.spin import fit_spin, line_angles
+from trackkit.estimators.tracking import DiscObservations, measure_disc, search_flight
+from trackkit.video import VideoError
+
+__all__ = ["measure_release", "ReleaseMeasurement", "Measured", "CameraTrack", "NEAR_ROLES",
+           "COVERAGE_FACTORS", "FIT_WINDOW"]
+
+log = logging.getLogger(__name__)
+
+#: Cameras the release is measured from.
+NEAR_ROLES = ("back", "side", "ground")
+#: Seconds of flight after the first clean detection used by the fits.
+FIT_WINDOW = 0.15
+#: Factor applied to each fitted 1-sigma uncertainty so that the reported uncertainty
+#: (``*_unc``, a 2-sigma-like bound) covers the true error in >= 90 % of the benchmark throws.
+#: Determined with ``benchmarks/bench_release.py`` (see docs/estimators.md).
+COVERAGE_FACTORS = {
+    "speed_mps": 2.0,
+    "pitch_deg": 2.0,
+    "nose_deg": 2.0,
+    "roll_deg": 2.0,
+    "yaw_deg": 2.0,
+    "spin_radps": 2.0,
+    "spin_frames_per_rev": 2.0,
+}
+
+
+@dataclass(frozen=True)
+class Measured:
+    """One measured release parameter.
+
+    Attributes
+    ----------
+    name : str
+        Column name (``trackkit.columns.RELEASE_PARAMETERS``).
+    value : float
+        In CSV units (m/s, degrees, rad/s, frames); NaN when not measured.
+    uncertainty : float
+        Same units; a bound expected to cover the true error in >= 90 % of throws (fit
+        1-sigma times :data:`COVERAGE_FACTORS`); NaN when not measured.
+    provenance : str
+        Cameras, frames and method.
+    reason : str
+        Why the value is missing ("" when measured).
+    """
+
+    name: str
+    value: float
+    uncertainty: float = math.nan
+    provenance: str = ""
+    reason: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return math.isfinite(self.value) and not self.reason
+
+
+@dataclass(frozen=True)
+class CameraTrack:
+    """What one camera contributed.
+
+    Attributes
+    ----------
+    camera : str
+        Role / name.
+    video : str
+        Path of the video ("" if missing).
+    frames : ndarray, shape (N,), int
+    pts : ndarray, shape (N,), s, video time
+    centre : ndarray, shape (N, 2), px
+    axes : ndarray, shape (N, 2), px, semi-axes of the area-moment ellipse
+    angle : ndarray, shape (N,), rad, major-axis direction
+    found : ndarray, shape (N,), bool (clean detections: found and not touching the hand)
+    release_time : float
+        Video time of the release, s (NaN if unknown).
+    release_frame : int
+        Frame index nearest to the release, -1 if unknown.
+    status : str
+        ``"ok"`` or the reason this camera gave nothing.
+    overlays : dict
+        Pixel geometry for review: ``"velocity_line"`` (2, 2) px, ``"roll_line"`` (2, 2) px,
+        ``"plate_line"`` dict frame -> (2, 2) px, ``"model_centre"`` (N, 2) px.
+    """
+
+    camera: str
+    video: str
+    frames: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    pts: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    centre: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    axes: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    angle: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    found: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool))
+    release_time: float = math.nan
+    release_frame: int = -1
+    status: str = "ok"
+    overlays: dict = field(default_factory=dict, repr=False)
+
+
+@dataclass(frozen=True)
+class ReleaseMeasurement:
+    """Release parameters of one throw with uncertainties, provenance and per-camera tracks.
+
+    Attributes
+    ----------
+    throw : str
+    parameters : dict of str to Measured
+        Keys :data:`trackkit.columns.RELEASE_PARAMETERS`.
+    cameras : dict of str to CameraTrack
+    release_position : ndarray, shape (3,), field m (NaN if unknown)
+    spin_direction : int
+        +1 clockwise seen from above, -1 counter-clockwise, 0 unknown.
+    release_height : float
+        Measured release height, m (NaN if unknown).
+    """
+
+    throw: str
+    parameters: dict
+    cameras: dict
+    release_position: NDArray[np.float64]
+    spin_direction: int = 0
+    release_height: float = math.nan
+
+    @property
+    def status(self) -> str:
+        missing = [n for n in RELEASE_PARAMETERS if not self.parameters[n].ok]
+        if not missing:
+            return "ok"
+        return "partial" if len(missing) < len(RELEASE_PARAMETERS) else "failed"
+
+    @property
+    def message(self) -> str:
+        reasons = [f"{n}: {self.parameters[n].reason}" for n in RELEASE_PARAMETERS if self.parameters[n].reason]
+        cams = [f"{c.camera}: {c.status}" for c in self.cameras.values() if c.status != "ok"]
+        return "; ".join(dict.fromkeys(cams + reasons))
+
+    def row(self) -> dict:
+        """One row of ``release.csv`` (``trackkit.columns.RELEASE_COLUMNS``)."""
+        out: dict = {THROW: self.throw}
+        for name in RELEASE_PARAMETERS:
+            m = self.parameters[name]
+            out[name] = m.value
+            out[uncertainty_column(name)] = m.uncertainty
+        out[STATUS] = self.status
+        out[MESSAGE] = self.message
+        return out
+
+    def to_release_parameters(self, release_height: float | None = None) -> simcore.ReleaseParameters | None:
+        """The measured release for simcore, or None when a parameter is missing."""
+        p = self.parameters
+        needed = ("speed_mps", "pitch_deg", "nose_deg", "roll_deg", "yaw_deg", "spin_radps")
+        if not all(p[n].ok for n in needed):
+            return None
+        height = release_height if release_height is not None else self.release_height
+        if not (height and math.isfinite(height) and height > 0):
+            height = simcore.DEFAULT_RELEASE_HEIGHT
+        pos = self.release_position
+        xy = (float(pos[0]), float(pos[1])) if np.all(np.isfinite(pos[:2])) else (0.0, 0.0)
+        try:
+            return simcore.ReleaseParameters.from_degrees(
+                speed=p["speed_mps"].value, spin=p["spin_radps"].value, pitch=p["pitch_deg"].value,
+                roll=p["roll_deg"].value, nose=p["nose_deg"].value, yaw=p["yaw_deg"].value,
+                release_height=height, spin_direction=self.spin_direction or 1, release_position=xy)
+        except ValueError as exc:
+            log.warning("throw %s: measured release not usable: %s", self.throw, exc)
+            return None
+
+
+def _missing(name: str, reason: str) -> Measured:
+    return Measured(name, math.nan, math.nan, "", reason)
+
+
+def _measured(name: str, value: float, sigma: float, provenance: str) -> Measured:
+    if not (math.isfinite(value) and math.isfinite(sigma)):
+        return _missing(name, f"fit gave no finite value ({provenance})")
+    return Measured(name, float(value), float(sigma) * COVERAGE_FACTORS[name], provenance, "")
+
+
+def _clean_window(obs: DiscObservations) -> NDArray[np.int64]:
+    good = np.flatnonzero(obs.found & ~obs.contact)
+    if good.size == 0:
+        return good
+    return good[(obs.pts[good] - obs.pts[good[0]]) <= FIT_WINDOW]
+
+
+def _camera_pass(role: str, video: Path, camera, release_height: float, diameter: float):
+    """Search and measure one camera; returns (observations or None, status)."""
+    if camera is None:
+        return None, f"no calibration for camera {role!r} (video {video})"
+    if not video.exists():
+        return None, f"no video ({video} does not exist)"
+    try:
+        search = search_flight(video, camera, release_height=release_height, diameter=diameter)
+        if search.status != "ok":
+            return None, f"{search.status} ({video})"
+        obs = measure_disc(video, camera, search, diameter=diameter)
+    except VideoError as exc:
+        return None, str(exc)
+    if obs.status != "ok":
+        return None, f"{obs.status} ({video})"
+    if search.truncated:
+        log.warning("%s", search.truncated)
+    return obs, "ok"
+
+
+def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, handedness: str = "right",
+                    style: str = "backhand", diameter: float = 0.211, throw: str | None = None,
+                    videos: dict | None = None) -> ReleaseMeasurement:
+    """Measure the release parameters of one throw from its near cameras.
+
+    Parameters
+    ----------
+    throw_dir : path-like
+        ``throws/NN`` with ``back.mp4``, ``side.mp4``, ``ground.mp4`` (any may be missing).
+    cameras : dict of str to calibration.Camera
+        By role; a missing role makes only its parameters missing.
+    release_height : float
+        Nominal release height, m (search region and starting point; the measured height is
+        reported in ``release_position``).
+    handedness, style : str
+        ``right``/``left``, ``backhand``/``forehand`` (only used to check the spin direction).
+    diameter : float
+        Disc diameter, m.
+    throw : str, optional
+        Throw id (default: the folder name).
+    videos : dict of str to path, optional
+        Video per role overriding ``throw_dir / f"{role}.mp4"``.
+
+    Returns
+    -------
+    ReleaseMeasurement
+    """
+    if not isinstance(throw_dir, (str, os.PathLike)):
+        raise TypeError(f"throw_dir must be a path, got {type(throw_dir).__name__}")
+    throw_dir = Path(throw_dir)
+    if not throw_dir.is_dir():
+        raise ValueError(f"throw folder {throw_dir} does not exist")
+    if not isinstance(cameras, dict):
+        raise TypeError(f"cameras must be a dict role -> calibration.Camera, got {type(cameras).__name__}")
+    if handedness not in ("right", "left") or style not in ("backhand", "forehand"):
+        raise ValueError(f"handedness must be right/left and style backhand/forehand, got {handedness!r}, {style!r}")
+    throw = throw or throw_dir.name
+    videos = dict(videos or {})
+    observations: dict[str, DiscObservations] = {}
+    statuses: dict[str, str] = {}
+    paths: dict[str, Path] = {}
+    for role in NEAR_ROLES:
+        video = Path(videos.get(role, throw_dir / f"{role}.mp4"))
+        paths[role] = video
+        obs, status = _camera_pass(role, video, cameras.get(role), release_height, diameter)
+        statuses[role] = status
+        if obs is not None:
+            observations[role] = obs
+        else:
+            log.info("throw %s, %s camera: %s", throw, role, status)
+
+    # ------------------------------------------------------------------ motion
+    tracks = []
+    windows = {}
+    for role, obs in observations.items():
+        sel = _clean_window(obs)
+        if sel.size < 3:
+            statuses[role] = f"disc seen clearly in only {sel.size} frames after the release ({paths[role]})"
+            continue
+        windows[role] = sel
+        period = float(np.median(np.diff(obs.pts))) if obs.pts.size > 1 else 1 / 240
+        sigma = np.maximum(obs.sigma[sel], 0.3 / obs.scale)
+        tracks.append(CameraTrackData(cameras[role], obs.pts[sel], obs.centre[sel], sigma,
+                                      apparent_major(obs.covariance[sel]), float(obs.pts[sel[0]] - 3 * period),
+                                      4 * period))
+    params: dict[str, Measured] = {}
+    motion = fit_motion(tracks, release_height=release_height, diameter=diameter) if tracks else None
+    release_position = np.full(3, np.nan)
+    if motion is None or not motion.ok:
+        reason = "no camera saw the disc fly clearly" if motion is None else motion.message
+        for name in ("speed_mps", "pitch_deg", "yaw_deg"):
+            params[name] = _missing(name, reason)
+    else:
+        values, cov = motion.derived()
+        used = ", ".join(f"{n} {motion.used[n]} frames (rms {motion.rms[n]:.2f} px)" for n in motion.used)
+        prov = f"joint 3D motion fit over {used}"
+        if len(motion.used) > 1:
+            prov += "; cameras combined"
+        params["speed_mps"] = _measured("speed_mps", values[0], math.sqrt(cov[0, 0]), prov)
+        params["pitch_deg"] = _measured("pitch_deg", math.degrees(values[1]), math.degrees(math.sqrt(cov[1, 1])), prov)
+        params["yaw_deg"] = _measured("yaw_deg", math.degrees(values[2]), math.degrees(math.sqrt(cov[2, 2])), prov)
+        release_position = motion.p0.copy()
+
+    # ------------------------------------------------------------------ attitude
+    attitude = None
+    if motion is not None and motion.ok:
+        data = []
+        for tr in tracks:
+            role = tr.camera.name if tr.camera.name in observations else tr.camera.role
+            obs = observations[role]
+            sel = windows[role]
+            t = obs.pts[sel] - motion.tau[tr.camera.name]
+            pos = motion.p0 + motion.v0 * t[:, None] + 0.5 * motion.a * t[:, None] ** 2
+            vel = motion.v0 + motion.a * t[:, None]
+            px = tr.camera.project(pos)
+            px2 = tr.camera.project(pos + vel * 1e-3)
+            data.append(AttitudeData(tr.camera, pos, (px2 - px) / 1e-3, obs.covariance[sel], obs.scale))
+        attitude = fit_attitude(data, values[1], values[2], diameter=diameter)
+        if attitude.ok:
+            # nose is relative to the velocity: the launch angle's uncertainty adds to it
+            h = 1e-4
+            r_p, n_p, _ = roll_nose_from_normal(attitude.normal, values[1] + h, values[2])
+            r_y, n_y, _ = roll_nose_from_normal(attitude.normal, values[1], values[2] + h)
+            jac = np.array([[(r_p - attitude.roll) / h, (r_y - attitude.roll) / h],
+                            [(n_p - attitude.nose) / h, (n_y - attitude.nose) / h]])
+            total = attitude.covariance + jac @ cov[1:3, 1:3] @ jac.T
+            used = ", ".join(f"{n} {k} frames" for n, k in attitude.used.items())
+            prov = f"silhouette-moment attitude fit over {used} (chi2 {attitude.chi2:.2f})"
+            if len(attitude.used) > 1:
+                prov += "; cameras combined"
+            params["roll_deg"] = _measured("roll_deg", math.degrees(attitude.roll), math.degrees(math.sqrt(total[0, 0])), prov)
+            params["nose_deg"] = _measured("nose_deg", math.degrees(attitude.nose), math.degrees(math.sqrt(total[1, 1])), prov)
+    for name in ("roll_deg", "nose_deg"):
+        if name not in params:
+            reason = ("needs the motion fit (pitch, yaw, disc positions)" if motion is None or not motion.ok
+                      else attitude.message if attitude is not None else "no silhouettes")
+            params[name] = _missing(name, reason)
+
+    # ------------------------------------------------------------------ spin
+    spin_direction = 0
+    if "ground" in windows and attitude is not None and attitude.ok:
+        obs = observations["ground"]
+        sel = windows["ground"]
+        cam = cameras["ground"]
+        t = obs.pts[sel] - motion.tau[cam.name]
+        pos = motion.p0 + motion.v0 * t[:, None] + 0.5 * motion.a * t[:, None] ** 2
+        crops = obs.crops
+        angle, strength = line_angles(crops["images"][sel], crops["origin"], crops["scale"], cam, pos,
+                                      attitude.normal, diameter)
+        period = float(np.median(np.diff(obs.pts)))
+        spin = fit_spin(t, angle, period)
+        if spin.ok:
+            prov = (f"ground camera plate line, {spin.frames} frames, line fit vs time (rms "
+                    f"{math.degrees(spin.rms):.1f} deg), periodogram {spin.spectral_rate:.1f} rad/s")
+            params["spin_radps"] = _measured("spin_radps", spin.rate, spin.rate_sigma, prov)
+            fpr = 2 * math.pi / spin.rate / period
+            params["spin_frames_per_rev"] = _measured("spin_frames_per_rev", fpr,
+                                                      fpr * spin.rate_sigma / spin.rate, prov)
+            spin_direction = spin.direction
+        else:
+            for name in ("spin_radps", "spin_frames_per_rev"):
+                params[name] = _missing(name, spin.message)
+    for name in ("spin_radps", "spin_frames_per_rev"):
+        if name not in params:
+            reason = (statuses.get("ground", "") if "ground" not in windows else
+                      "needs the disc attitude and positions")
+            params[name] = _missing(name, f"ground camera: {reason}")
+
+    # ------------------------------------------------------------------ per-camera tracks
+    tracks_out = {}
+    for role in NEAR_ROLES:
+        obs = observations.get(role)
+        video = str(paths[role]) if paths[role].exists() else ""
+        if obs is None:
+            tracks_out[role] = CameraTrack(role, video, status=statuses[role])
+            continue
+        from trackkit.estimators.geometry import moments_to_ellipse
+        axes, ang = moments_to_ellipse(np.nan_to_num(obs.covariance))
+        tau = motion.tau.get(cameras[role].name, math.nan) if motion is not None and motion.ok else math.nan
+        frame = -1
+        if math.isfinite(tau):
+            frame = int(obs.frames[int(np.argmin(np.abs(obs.pts - tau)))])
+        overlays = {}
+        if motion is not None and motion.ok:
+            t = obs.pts - tau
+            pos = motion.p0 + motion.v0 * t[:, None] + 0.5 * motion.a * t[:, None] ** 2
+            overlays["model_centre"] = cameras[role].project(pos)
+            overlays["velocity_line"] = cameras[role].project(np.stack([motion.p0, motion.p0 + 0.05 * motion.v0]))
+        clean = np.zeros(obs.found.size, bool)
+        clean[windows.get(role, np.zeros(0, int))] = True
+        tracks_out[role] = CameraTrack(role, video, obs.frames, obs.pts, obs.centre, axes, ang, clean, tau, frame,
+                                       statuses[role], overlays)
+    height = float(release_position[2]) if np.all(np.isfinite(release_position)) else math.nan
+    params = {name: params[name] for name in RELEASE_PARAMETERS}
+    return ReleaseMeasurement(throw, params, tracks_out, release_position, spin_direction, height)
