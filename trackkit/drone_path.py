@@ -99,6 +99,9 @@ class DroneTrackSettings:
         m on the ground, radius of the tracking gate around the motion model's prediction.
     gate_growth_m : float
         m the gate grows per frame without a detection.
+    outlier_m : float
+        m (at least 2 px): a detection farther than this from a fit through its neighbours is
+        dropped (compression ghosts of a 2-3 px disc in B-frames, distractors).
     max_missed : int
         Frames without a detection before the track ends.
     model_points : int
@@ -128,6 +131,7 @@ class DroneTrackSettings:
     max_speed: float = 45.0
     gate_m: float = 0.4
     gate_growth_m: float = 0.3
+    outlier_m: float = 0.2
     max_missed: int = 12
     model_points: int = 7
     stop_speed: float = 1.5
@@ -392,6 +396,70 @@ def _frame_count_hint(video: Any) -> int | None:
     return len(video[0])
 
 
+def _exp_golomb(data: bytes, bit: int) -> tuple[int, int]:
+    """Unsigned exp-Golomb code at ``bit`` of ``data``: (value, next bit)."""
+    zeros = 0
+    while bit < len(data) * 8 and not (data[bit >> 3] >> (7 - (bit & 7))) & 1:
+        zeros += 1
+        bit += 1
+    bit += 1
+    value = 0
+    for _ in range(zeros):
+        if bit >= len(data) * 8:
+            raise ValueError("truncated exp-Golomb code")
+        value = (value << 1) | ((data[bit >> 3] >> (7 - (bit & 7))) & 1)
+        bit += 1
+    return (1 << zeros) - 1 + value, bit
+
+
+def frame_types(path: str | os.PathLike) -> dict[int, str]:
+    """Picture type (``"I"``, ``"P"``, ``"B"``) of every frame of an H.264 video, by frame index.
+
+    Read from the slice headers of the packets (demuxing only, no decoding). A B-frame of a
+    low-bitrate clip may show a 2-3 px disc where it is in a neighbouring reference frame (the
+    encoder copies the block), so the tracker trusts B-frame detections less. Other codecs, or
+    streams this parser does not understand, give an empty dict (every frame trusted alike).
+    """
+    import av
+
+    try:
+        container = av.open(str(path))
+    except (av.error.FFmpegError, OSError):
+        return {}
+    try:
+        stream = container.streams.video[0]
+        if stream.codec_context.name != "h264":
+            return {}
+        extradata = stream.codec_context.extradata or b""
+        length_size = (extradata[4] & 3) + 1 if len(extradata) > 4 and extradata[0] == 1 else None
+        if length_size is None:
+            return {}
+        types: dict[int, str] = {}
+        for packet in container.demux(stream):
+            if packet.size == 0 or packet.pts is None:
+                continue
+            data = bytes(packet)
+            offset, kind = 0, None
+            while offset + length_size < len(data) and kind is None:
+                size = int.from_bytes(data[offset:offset + length_size], "big")
+                nal = data[offset + length_size:offset + length_size + size]
+                offset += length_size + size
+                if nal and (nal[0] & 0x1F) in (1, 5):
+                    header = nal[1:16].replace(b"\x00\x00\x03", b"\x00\x00")
+                    try:
+                        _, bit = _exp_golomb(header, 0)
+                        slice_type, _ = _exp_golomb(header, bit)
+                    except ValueError:
+                        break
+                    kind = "PBI"[slice_type % 5] if slice_type % 5 < 3 else "?"
+            types[int(packet.pts)] = kind or "?"
+    except av.error.FFmpegError:
+        return {}
+    finally:
+        container.close()
+    return {index: types[pts] for index, pts in enumerate(sorted(types))}
+
+
 class _Warp:
     """Maps a region of frame k into reference frame r through the ground (local homography)."""
 
@@ -449,16 +517,89 @@ def _score_roi(image: np.ndarray, buffer: dict[int, np.ndarray], warp: _Warp, k:
 
 
 # ------------------------------------------------------------------------------------ motion
-def _predict(times: Sequence[float], points: Sequence[np.ndarray], at: float, degree_max: int = 2) -> np.ndarray:
+def _predict(times: Sequence[float], points: Sequence[np.ndarray], at: float, degree_max: int = 2,
+             outlier_px: float = 2.0) -> np.ndarray:
+    """Position at time ``at`` from a polynomial fit of recent detections (the worst point is
+    dropped when it misses the fit by more than ``outlier_px``: a compression ghost or a
+    distractor accepted once must not steer the gate)."""
     t = np.asarray(times, dtype=np.float64)
     p = np.asarray(points, dtype=np.float64)
     if len(t) == 1:
         return p[0]
-    degree = min(degree_max, len(t) - 1) if len(t) >= 4 else 1
     t0 = t[-1]
-    coef = np.polyfit(t - t0, p, degree)
+    for _ in range(2):
+        degree = min(degree_max, len(t) - 1) if len(t) >= 4 else 1
+        coef = np.polyfit(t - t0, p, degree)
+        if len(t) < 5:
+            break
+        residual = np.linalg.norm(np.vander(t - t0, degree + 1) @ coef - p, axis=1)
+        worst = int(np.argmax(residual))
+        if residual[worst] <= outlier_px:
+            break
+        t, p = np.delete(t, worst), np.delete(p, worst, axis=0)
     powers = np.array([(at - t0) ** (degree - i) for i in range(degree + 1)])
     return powers @ coef
+
+
+def _judge_weak(pts: np.ndarray, pixels: np.ndarray, found: np.ndarray, weak: np.ndarray,
+                max_median_px: float = 0.6) -> tuple[np.ndarray, str]:
+    """Keep B-frame detections only if they agree with the I/P-frame ones.
+
+    Each B-frame detection is compared with a local quadratic through the neighbouring I/P
+    detections; when their median miss exceeds ``max_median_px`` the clip's B-frames are not to
+    be trusted (low bitrate: the encoder moved the disc with a reference block) and all are
+    dropped, otherwise only those missing by more than 3x that.
+    """
+    found = found.copy()
+    strong = np.flatnonzero(found & ~weak)
+    candidates = np.flatnonzero(found & weak)
+    misses = np.full(len(found), np.nan)
+    for i in candidates:
+        order = np.argsort(np.abs(pts[strong] - pts[i]))[:6]
+        neighbours = strong[order]
+        t = pts[neighbours] - pts[i]
+        if (t < 0).sum() == 0 or (t > 0).sum() == 0:
+            continue
+        coef = np.polyfit(t, pixels[neighbours], 2 if len(neighbours) >= 5 else 1)
+        misses[i] = float(np.linalg.norm(coef[-1] - pixels[i]))
+    tested = np.isfinite(misses)
+    if not tested.any():
+        return found, ""
+    median = float(np.median(misses[tested]))
+    if median > max_median_px:
+        found[candidates] = False
+        return found, (f"B-frame detections dropped (median {median:.1f} px off the I/P-frame track: "
+                       "compression moves the disc in B-frames)")
+    found[tested & (misses > 3 * max_median_px)] = False
+    return found, ""
+
+
+def _reject_outliers(pts: np.ndarray, pixels: np.ndarray, found: np.ndarray, threshold_px: float,
+                     keep_last: int) -> np.ndarray:
+    """``found`` without detections that miss a quadratic through their neighbours.
+
+    Leave-one-out: each detection is compared with a fit to up to four detections on either
+    side (the last ``keep_last`` ones, the landing, are neither tested nor used: the stop is a
+    kink no polynomial follows).
+    """
+    found = found.copy()
+    n_flight = len(found) - keep_last
+    for _ in range(2):
+        index = np.flatnonzero(found[:n_flight])
+        rejected = []
+        for j, i in enumerate(index):
+            neighbours = np.concatenate([index[max(j - 4, 0):j], index[j + 1:j + 5]])
+            if len(neighbours) < 4:
+                continue
+            t = pts[neighbours] - pts[i]
+            degree = 2 if (t < 0).sum() >= 2 and (t > 0).sum() >= 2 else 1
+            coef = np.polyfit(t, pixels[neighbours], degree)
+            if np.linalg.norm(coef[-1] - pixels[i]) > threshold_px:
+                rejected.append(i)
+        if not rejected:
+            break
+        found[rejected] = False
+    return found
 
 
 def _pixel_scale(ground_map: Any, k: int, pixel: np.ndarray) -> float:
@@ -532,6 +673,8 @@ def track_drone_path(
                    leave=False, disable=None)
     warp = _Warp(ground_map)
     keep = max(settings.reference_offsets)
+    types = frame_types(video) if isinstance(video, (str, os.PathLike)) else {}
+    weak = {k for k, kind in types.items() if kind == "B"}
     buffer: dict[int, np.ndarray] = {}
     order: deque[int] = deque()
     size = None
@@ -575,11 +718,14 @@ def track_drone_path(
                         track = [(f, p, px) for f, p, px in confirmed]
                         missed = 0
                 else:
-                    status = _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, settings)
+                    status = _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, settings,
+                                         weak, k in weak)
                     if status == "found":
                         missed = 0
-                        if _stopped(track, ground_map, settings):
+                        stop = _stopped(track, ground_map, settings)
+                        if stop is not None:
                             landed = True
+                            del track[stop + 1:]
                             break
                     elif status == "missed":
                         missed += 1
@@ -610,13 +756,27 @@ def track_drone_path(
     # trim trailing misses; after a stop keep the first stationary frame as the landing
     while track and track[-1][2] is None:
         track.pop()
-    if landed:
-        del track[len(track) - settings.stop_frames:]
     frames = np.array([f for f, _, _ in track], dtype=int)
     pts = np.array([p for _, p, _ in track], dtype=np.float64)
     pixels = np.array([px if px is not None else (np.nan, np.nan) for _, _, px in track], dtype=np.float64)
     found = np.isfinite(pixels[:, 0])
+    is_weak = np.array([int(f) in weak for f in frames])
+    weak_note = ""
+    if (found & is_weak).any() and (found & ~is_weak).sum() >= 8:
+        found, weak_note = _judge_weak(pts, pixels, found, is_weak)
+        pixels[~found] = np.nan
+    if found.sum() >= 8:
+        middle = pixels[found][len(pixels[found]) // 2]
+        scale = _pixel_scale(ground_map, int(frames[found][len(pixels[found]) // 2]), middle)
+        cleaned = _reject_outliers(pts, pixels, found, max(2.0, settings.outlier_m / scale), 1 if landed else 0)
+        if (cleaned != found).any():
+            logger.debug("%s: %d detections inconsistent with their neighbours dropped (frames %s)", label,
+                         int((found & ~cleaned).sum()), frames[found & ~cleaned].tolist())
+        pixels[~cleaned] = np.nan
+        found = cleaned
     message = "" if landed else (end_reason or "the clip ended before the disc stopped")
+    if weak_note:
+        message = "; ".join(m for m in (message, weak_note) if m)
     path = DronePath(t=np.full(len(frames), np.nan), xy=np.full((len(frames), 2), np.nan), pixels=pixels, frames=frames,
                      pts=pts, found=found, release_time=float("nan"), status="ok", message=message,
                      heights=np.zeros(len(frames)), xy_raw=np.full((len(frames), 2), np.nan), release_point=release_xy,
@@ -723,15 +883,21 @@ def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nd
     return np.linalg.norm(points - (a + s[:, None] * ab), axis=1)
 
 
-def _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, settings) -> str:
-    found = [(p, px) for _, p, px in track if px is not None][-settings.model_points:]
-    times = [p for p, _ in found]
-    points = [px for _, px in found]
+def _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, settings,
+                weak: set[int] = frozenset(), this_weak: bool = False) -> str:
+    found = [(f, p, px) for f, p, px in track if px is not None]
+    strong = [entry for entry in found if entry[0] not in weak]
+    # the motion model trusts I/P-frame detections; B-frame ones only while there are too few
+    model = (strong if len(strong) >= 3 else found)[-settings.model_points:]
+    times = [p for _, p, _ in model]
+    points = [px for _, _, px in model]
     predicted = _predict(times, points, pts)
     last = points[-1]
     w, h = size
     scale = _pixel_scale(ground_map, k, np.clip(predicted, 0, [w - 1, h - 1]))
     gate = (settings.gate_m + settings.gate_growth_m * missed) / scale
+    if this_weak:
+        gate = min(gate, settings.gate_m / scale)
     if not (-gate < predicted[0] < w + gate and -gate < predicted[1] < h + gate):
         return "left"
     # the region covers the prediction and, after a miss, the way back to the last detection
@@ -759,7 +925,7 @@ def _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, se
         cost = (distance / gate) ** 2 - 0.25 * math.log1p(blob.strength)
         if cost < best_cost:
             best, best_cost = blob, cost
-    if best is None and missed and blobs:
+    if best is None and missed and blobs and not this_weak:
         centres = np.array([b.centre for b in blobs])
         near = _segment_distance(centres, last, predicted) <= gate
         if near.any():
@@ -773,16 +939,20 @@ def _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, se
     return "found"
 
 
-def _stopped(track, ground_map, settings) -> bool:
-    recent = [(f, p, px) for f, p, px in track[-(settings.stop_frames + 1):]]
-    if len(recent) < settings.stop_frames + 1 or any(px is None for _, _, px in recent):
-        return False
-    for (f0, p0, a), (f1, p1, b) in zip(recent[:-1], recent[1:]):
+def _stopped(track, ground_map, settings) -> int | None:
+    """Index into ``track`` of the first of the last ``stop_frames + 1`` detections if the disc
+    stood still over them (frames without a detection in between allowed), else None."""
+    recent = [(i, f, p, px) for i, (f, p, px) in enumerate(track) if px is not None][-(settings.stop_frames + 1):]
+    if len(recent) < settings.stop_frames + 1 or track[-1][2] is None:
+        return None
+    if recent[-1][2] - recent[0][2] > 0.5:  # a stop is seen within half a second
+        return None
+    for (_, f0, p0, a), (_, f1, p1, b) in zip(recent[:-1], recent[1:]):
         xa = ground_map.pixel_to_field(f0, a[None], 0.0)[0]
         xb = ground_map.pixel_to_field(f1, b[None], 0.0)[0]
         if np.linalg.norm(xb - xa) / max(p1 - p0, 1e-6) >= settings.stop_speed:
-            return False
-    return True
+            return None
+    return recent[0][0]
 
 
 # ------------------------------------------------------------------------------------ mapping

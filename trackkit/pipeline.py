@@ -625,10 +625,16 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
             logger.exception("throw %s: simulation failed", throw.id)
             trajectory, sim_reason = None, f"simulation failed: {type(exc).__name__}: {exc}"
     elif path is not None:
-        heights = _nominal_heights(path, throw, session, disc, wind)
-        if heights is not None:
+        # no simulation of the measured release: a nominal throw with the drone's own speed and
+        # heading gives the heights for the parallax correction (iterated like the real one)
+        for _ in range(max(iterations, 1)):
+            heights = _nominal_heights(path, throw, session, disc, wind)
+            if heights is None:
+                break
             path = path.with_height(ground.ground_map, heights, settings=settings.drone,
                                     release_height=throw.release_height)
+            update_yaw(path.heading, path.heading_unc, "drone path initial heading")
+        else:
             notes.append("drone parallax from a nominal height profile (release parameters missing)")
     if path is not None:
         release_time_drone = path.release_time
@@ -1080,3 +1086,73 @@ def _finish(out_dir: Path, result: ThrowResult, key_parts: tuple[str, dict]) -> 
         except OSError as exc:
             logger.warning("throw %s: cache not written: %s", result.throw, exc)
     return result
+
+
+# ------------------------------------------------------------------------------------ scoring
+def score_against_truth(session_dir: str | Path, out_dir: str | Path) -> dict[str, dict[str, float]]:
+    """Errors of a run against a synthetic session's truth (``trackkit sample`` sessions).
+
+    Parameters
+    ----------
+    session_dir : the synthetic session (``truth.csv``, ``throws/NN/truth/``)
+    out_dir : the output folder of ``trackkit process``
+
+    Returns
+    -------
+    dict
+        Throw -> ``{<parameter>_error: measured - true (CSV units), path_rms_m: RMS distance of
+        the measured path from the true one at the same time since release (each on its own
+        release estimate, over the measured points), landing_error_m, drone_yaw_error_deg,
+        release_time_error_s (drone clock)}``; NaN where not measured.
+
+    Raises
+    ------
+    ValueError
+        When the session has no truth or the run has no release.csv.
+    """
+    import tomllib
+
+    session_dir, out_dir = Path(session_dir), Path(out_dir)
+    truth_csv = session_dir / "truth.csv"
+    if not truth_csv.is_file():
+        raise ValueError(f"{truth_csv}: no truth (not a synthetic session)")
+    if not (out_dir / "release.csv").is_file():
+        raise ValueError(f"{out_dir / 'release.csv'}: not found (run trackkit process first)")
+    truth = pd.read_csv(truth_csv, dtype={THROW: str}).set_index(THROW)
+    release = pd.read_csv(out_dir / "release.csv", dtype={THROW: str}).set_index(THROW)
+    comparison = pd.read_csv(out_dir / "comparison.csv", dtype={THROW: str}).set_index(THROW)
+    scores: dict[str, dict[str, float]] = {}
+    for throw in release.index:
+        if throw not in truth.index:
+            continue
+        row: dict[str, float] = {}
+        for name in RELEASE_PARAMETERS:
+            error = float(release.loc[throw, name]) - float(truth.loc[throw, name])
+            if name == "yaw_deg":
+                error = (error + 180.0) % 360.0 - 180.0
+            row[f"{name}_error"] = error
+        folder = session_dir / "throws" / throw / "truth"
+        path_file, measured_file = folder / "path.csv", out_dir / "paths" / f"{throw}_measured.csv"
+        row.update(path_rms_m=float("nan"), landing_error_m=float("nan"), drone_yaw_error_deg=float("nan"),
+                   release_time_error_s=float("nan"))
+        if path_file.is_file() and measured_file.is_file():
+            true_path = pd.read_csv(path_file)
+            measured = pd.read_csv(measured_file).dropna()
+            if len(measured):
+                tau = np.clip(measured["t"].to_numpy(), 0.0, float(true_path["t"].iloc[-1]))
+                tx = np.interp(tau, true_path["t"], true_path["x"])
+                ty = np.interp(tau, true_path["t"], true_path["y"])
+                distance = np.hypot(measured["x"].to_numpy() - tx, measured["y"].to_numpy() - ty)
+                row["path_rms_m"] = float(np.sqrt(np.mean(distance**2)))
+                landing = true_path[["x", "y"]].to_numpy()[-1]
+                row["landing_error_m"] = float(np.hypot(*(measured[["x", "y"]].to_numpy()[-1] - landing)))
+        if throw in comparison.index and np.isfinite(comparison.loc[throw, "drone_yaw_deg"]):
+            error = float(comparison.loc[throw, "drone_yaw_deg"]) - float(truth.loc[throw, "yaw_deg"])
+            row["drone_yaw_error_deg"] = (error + 180.0) % 360.0 - 180.0
+        times = folder / "release_times.toml"
+        if times.is_file() and throw in comparison.index:
+            drone = tomllib.loads(times.read_text()).get("drone", {})
+            if "release_time" in drone:
+                row["release_time_error_s"] = float(comparison.loc[throw, "release_time_drone_s"]) - float(drone["release_time"])
+        scores[throw] = row
+    return scores
