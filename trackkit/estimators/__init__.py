@@ -1,0 +1,1 @@
+"""Release-parameter estimators: disc tracking, motion, attitude and spin fits (see docs/estimators.md)."""

@@ -1,0 +1,124 @@
+"""Estimator cores against synthetic ground truth (no video): geometry, motion, attitude, spin."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from calibration import Camera
+from trackkit.estimators.attitude import AttitudeData, fit_attitude
+from trackkit.estimators.geometry import (moments_to_ellipse, normal_from_release, polygon_moments,
+                                          projection_jacobian, roll_nose_from_normal, silhouette_moments)
+from trackkit.estimators.motion import GRAVITY, CameraTrackData, fit_motion
+from trackkit.estimators.spin import fit_spin
+
+
+def _camera(role, position, target, size=(960, 540), up=(0, 0, 1)):
+    f = 0.49 * size[0]
+    K = np.array([[f, 0, (size[0] - 1) / 2], [0, f, (size[1] - 1) / 2], [0, 0, 1.0]])
+    return Camera.look_at(role, role, size, K, np.array([0.045, -0.012, 0.004, -0.0008]), True, position, target, up=up)
+
+
+def _rig():
+    return {"back": _camera("back", (-6.0, 0.4, 1.5), (15.0, 0.2, 1.8)),
+            "side": _camera("side", (1.0, 8.0, 1.4), (1.0, 0.0, 1.7)),
+            "ground": _camera("ground", (0.35, 0.1, 0.04), (0.35, 0.1, 1.0), up=(1, 0, 0))}
+
+
+def test_roll_nose_inversion_round_trip():
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        roll, nose, pitch, yaw = np.radians([rng.uniform(-50, 50), rng.uniform(-20, 20), rng.uniform(-5, 25),
+                                             rng.uniform(-60, 60)])
+        r, n, res = roll_nose_from_normal(normal_from_release(roll, nose, pitch, yaw), pitch, yaw)
+        assert abs(r - roll) < 1e-8 and abs(n - nose) < 1e-8 and res < 1e-6
+
+
+def test_polygon_moments_of_a_sampled_ellipse():
+    t = np.linspace(0, 2 * np.pi, 2000, endpoint=False)
+    a, b, ang = 7.0, 3.0, 0.4
+    pts = np.column_stack([a * np.cos(t), b * np.sin(t)]) @ np.array([[math.cos(ang), math.sin(ang)],
+                                                                       [-math.sin(ang), math.cos(ang)]])
+    centre, cov = polygon_moments(pts[None] + [5.0, -2.0])
+    axes, angle = moments_to_ellipse(cov)
+    assert np.allclose(centre[0], [5.0, -2.0], atol=1e-6)
+    assert np.allclose(axes[0], [a, b], rtol=1e-4)
+    assert abs(angle[0] - ang) < 1e-4
+
+
+def test_silhouette_face_on_is_a_circle_of_the_disc_size():
+    cam = _rig()["ground"]
+    pos = np.array([[0.35, 0.1, 1.5]])
+    _, cov = silhouette_moments(projection_jacobian(cam, pos), np.array([0.0, 0.0, 1.0]), 0.211)
+    axes, _ = moments_to_ellipse(cov)
+    expected = 0.1055 * cam.K[0, 0] / 1.46
+    assert axes[0, 0] == pytest.approx(expected, rel=0.02)
+    assert axes[0, 1] == pytest.approx(axes[0, 0], rel=0.01)
+
+
+def _synthetic_tracks(rig, p0, v0, a, taus, rng, noise=0.2):
+    tracks = []
+    for role, cam in rig.items():
+        t = np.arange(3, 30) / 240.0
+        pos = p0 + v0 * t[:, None] + 0.5 * a * t[:, None] ** 2
+        px = cam.project(pos)
+        ok = np.all(np.isfinite(px), axis=1) & cam.in_image(px)
+        px = px + rng.normal(0, noise, px.shape)
+        tracks.append(CameraTrackData(cam, t[ok] + taus[role], px[ok], np.full(ok.sum(), noise),
+                                      np.full(ok.sum(), np.nan), taus[role] + rng.normal(0, 2 / 240), 4 / 240))
+    return tracks
+
+
+def test_joint_motion_fit_recovers_speed_pitch_yaw_and_offsets():
+    rng = np.random.default_rng(7)
+    rig = _rig()
+    speed, pitch, yaw = 24.0, math.radians(9.0), math.radians(-15.0)
+    v0 = speed * np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
+    p0 = np.array([0.0, 0.02, 1.5])
+    taus = {"back": 0.53, "side": 0.61, "ground": 0.47}
+    fit = fit_motion(_synthetic_tracks(rig, p0, v0, GRAVITY + [-5.0, 0, 6.0], taus, rng))
+    values, cov = fit.derived()
+    assert fit.ok
+    assert abs(values[0] - speed) < 0.1
+    assert abs(math.degrees(values[1] - pitch)) < 0.3
+    assert abs(math.degrees(values[2] - yaw)) < 0.3
+    for role, tau in taus.items():
+        assert abs(fit.tau[role] - tau) < 1.0 / 240
+    # the reported 1-sigma is neither absurdly small nor large
+    assert 1e-3 < math.sqrt(cov[0, 0]) < 0.3
+
+
+def test_attitude_fit_from_predicted_silhouettes():
+    rng = np.random.default_rng(3)
+    rig = _rig()
+    roll, nose, pitch, yaw = np.radians([18.0, -3.0, 8.0, -12.0])
+    normal = normal_from_release(roll, nose, pitch, yaw)
+    v = 24 * np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
+    data = []
+    for cam in rig.values():
+        t = np.arange(3, 20) / 240.0
+        pos = np.array([0, 0, 1.5]) + v * t[:, None]
+        px = cam.project(pos)
+        ok = np.all(np.isfinite(px), axis=1) & cam.in_image(px, margin=20)
+        _, cov = silhouette_moments(projection_jacobian(cam, pos[ok]), normal, 0.211)
+        cov = cov + rng.normal(0, 0.05, cov.shape) * np.sqrt(np.trace(cov, axis1=1, axis2=2))[:, None, None] * 0.05
+        cov = 0.5 * (cov + np.transpose(cov, (0, 2, 1)))
+        data.append(AttitudeData(cam, pos[ok], np.zeros((ok.sum(), 2)), cov))
+    fit = fit_attitude(data, pitch, yaw, starts=((0.0, 0.0), (-0.6, 0.1)))
+    assert fit.ok
+    assert abs(math.degrees(fit.roll - roll)) < 1.0
+    assert abs(math.degrees(fit.nose - nose)) < 1.0
+
+
+@pytest.mark.parametrize("rate", [-150.0, 95.0, 300.0])
+def test_spin_fit_unwraps_half_turn_ambiguity(rate):
+    rng = np.random.default_rng(5)
+    pts = np.sort(rng.choice(np.arange(40), 14, replace=False)) / 240.0  # dropped frames
+    angle = (0.7 + rate * pts + rng.normal(0, 0.01, pts.size)) % np.pi
+    fit = fit_spin(pts, angle, 1 / 240)
+    assert fit.ok
+    assert fit.rate == pytest.approx(abs(rate), rel=0.01)
+    assert fit.direction == (-1 if rate > 0 else 1)
+    assert abs(fit.spectral_rate - abs(rate)) < 0.1 * abs(rate)
