@@ -3,11 +3,14 @@
 Prints one JSON document::
 
     {"presets": {"sample": {"session_seconds": ..., "setup_seconds": ..., "seconds_per_throw": ...,
-                            "cpu_seconds_per_throw": ..., "megabytes": ..., "target_seconds_per_throw": 30}},
+                            "max_seconds_per_throw": ..., "cpu_seconds_session": ..., "megabytes": ...,
+                            "target_seconds_per_throw": 30}},
      "kernels": {"disc_sprite_ms": ..., "capsules_ms": ...}, "load_average": ...}
 
 ``setup_seconds`` is the per-session work (backgrounds, field texture, calibration footage);
-``seconds_per_throw`` the rest divided by the throws. ``full`` is skipped unless ``--full``.
+``seconds_per_throw`` the mean wall time of rendering and encoding one throw (four videos and
+its truth), as recorded by :func:`trackkit.synthetic.write_session`. Wall times depend on the
+machine's load (``load_average`` is printed). ``full`` is skipped unless ``--full``.
 
 Usage: ``.venv/bin/python benchmarks/bench_render.py [--throws 2] [--full]``
 """
@@ -32,24 +35,17 @@ def _session(preset: str, throws: int) -> dict:
     from trackkit.synthetic import write_session
 
     with tempfile.TemporaryDirectory() as tmp:
-        timings = {}
-        for count in (1, throws) if throws > 1 else (1,):
-            folder = Path(tmp) / f"{preset}_{count}"
-            wall, cpu = time.perf_counter(), time.process_time()
-            write_session(folder, seed=1, throws=count, preset=preset)
-            timings[count] = (time.perf_counter() - wall, time.process_time() - cpu, _size_mb(folder))
-    one = timings[1]
-    if throws > 1:
-        many = timings[throws]
-        per_throw = (many[0] - one[0]) / (throws - 1)
-        cpu_per_throw = (many[1] - one[1]) / (throws - 1)
-        setup = one[0] - per_throw
-        megabytes = many[2]
-    else:
-        per_throw, cpu_per_throw, setup, megabytes = one[0], one[1], 0.0, one[2]
-    return {"throws": throws, "session_seconds": round(timings[throws][0], 2), "setup_seconds": round(setup, 2),
-            "seconds_per_throw": round(per_throw, 2), "cpu_seconds_per_throw": round(cpu_per_throw, 2),
-            "megabytes": round(megabytes, 2), "target_seconds_per_throw": 30}
+        folder = Path(tmp) / preset
+        wall, cpu = time.perf_counter(), time.process_time()
+        truth = write_session(folder, seed=1, throws=throws, preset=preset)
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+        megabytes = _size_mb(folder)
+    per_throw = truth.timings["throws"]
+    return {"throws": throws, "session_seconds": round(wall, 2), "setup_seconds": round(truth.timings["setup"], 2),
+            "seconds_per_throw": round(float(np.mean(per_throw)), 2), "max_seconds_per_throw": round(max(per_throw), 2),
+            "cpu_seconds_session": round(cpu, 2), "megabytes": round(megabytes, 2),
+            "flight_times": [round(t.trajectory.flight_time, 2) for t in truth.throws],
+            "target_seconds_per_throw": 30}
 
 
 def _kernels() -> dict:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import tomllib
@@ -16,7 +17,7 @@ import simcore
 from calibration.session import load_calibration_config
 from trackkit.columns import RELEASE_COLUMNS, SIMULATED_PATH_COLUMNS
 from trackkit.synthetic import write_session
-from trackkit.synthetic.disc import DiscModel, DiscTrack, render_disc
+from trackkit.synthetic.disc import DiscModel, DiscTrack, parse_colour, render_disc
 from trackkit.synthetic.presets import PRESETS
 from trackkit.synthetic.render import CameraEffects, NearView, render_near_clip
 from trackkit.synthetic.rig import study_cameras
@@ -68,13 +69,20 @@ def test_rendered_disc_centroid_is_the_true_projection(rig, name, t):
     assert np.linalg.norm(_undistorted_centroid(camera, sprite) - truth) < 1.0
 
 
-def test_motion_blurred_clip_frames_match_their_truth_rows(rig):
-    """Whole-frame path: background, sub-frame poses over the exposure, compositing, truth bookkeeping."""
+@pytest.fixture(scope="module")
+def side_view(rig):
     rng = np.random.default_rng(3)
     scene = Scene.random(rng, np.array([[30.0, 20.0], [30.0, -20.0]]))
+    return NearView.build(rig["side"], scene)
+
+
+@pytest.mark.parametrize("readout", [None, 0.004])
+def test_clip_frames_match_their_truth_rows(rig, side_view, readout):
+    """Whole-frame path: background, sub-frame poses over the exposure, compositing, rolling shutter,
+    truth bookkeeping."""
     camera = rig["side"]
-    view = NearView.build(camera, scene)
-    mode = PRESETS["tiny"].near
+    view = side_view
+    mode = dataclasses.replace(PRESETS["tiny"].near, readout=readout)
     track = _throw()
     model = DiscModel.build(0.211, "orange")
     start = -0.1
@@ -83,7 +91,8 @@ def test_motion_blurred_clip_frames_match_their_truth_rows(rig):
     checked = 0
     for image, truth in frames:
         assert truth.pts == pytest.approx(truth.frame / mode.fps)
-        assert truth.t == pytest.approx(start + truth.pts)
+        row_delay = 0.0 if readout is None else (np.clip(truth.pixel[1], 0, 269) / 269 - 0.5) * readout
+        assert truth.t == pytest.approx(start + truth.pts + row_delay, abs=2e-5)
         diff = np.abs(image.astype(np.int16) - view.background.astype(np.int16)).sum(axis=2)
         mask = diff > 12
         if not truth.in_image or mask.sum() < 6:
@@ -249,3 +258,9 @@ def test_bad_arguments_are_refused(tmp_path, tiny_session):
     with pytest.raises(ValueError, match="not empty"):
         write_session(folder, preset="tiny")
     assert not (tmp_path / "a").exists()
+
+
+def test_colours_by_name_triple_or_text():
+    assert parse_colour("Pink") == parse_colour((245, 95, 170)) == parse_colour("245,95,170")
+    with pytest.raises(ValueError, match="colour"):
+        parse_colour("300,0,0")

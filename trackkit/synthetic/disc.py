@@ -41,7 +41,9 @@ DISC_COLOURS: dict[str, tuple[float, float, float]] = {
 
 
 def parse_colour(colour) -> tuple[float, float, float]:
-    """RGB (0-255) of a colour name of :data:`DISC_COLOURS` or an ``(r, g, b)`` triple."""
+    """RGB (0-255) of a colour name of :data:`DISC_COLOURS`, an ``(r, g, b)`` triple or ``"r,g,b"``."""
+    if isinstance(colour, str) and "," in colour:
+        colour = colour.split(",")
     if isinstance(colour, str):
         key = colour.strip().lower()
         if key not in DISC_COLOURS:
@@ -49,7 +51,7 @@ def parse_colour(colour) -> tuple[float, float, float]:
         return DISC_COLOURS[key]
     try:
         rgb = tuple(float(c) for c in colour)
-    except TypeError:
+    except (TypeError, ValueError):
         raise ValueError(f"colour: expected a name or an (r, g, b) triple, got {colour!r}") from None
     if len(rgb) != 3 or not all(0.0 <= c <= 255.0 for c in rgb):
         raise ValueError(f"colour: expected three values 0-255, got {colour!r}")

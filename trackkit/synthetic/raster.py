@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
 __all__ = ["rasterize_triangles", "raycast_capsules", "shade_capsules", "CAPSULE_FIELDS"]
 
