@@ -424,7 +424,9 @@ def write_session(out_dir, *, seed: int = 0, throws: int = 2, preset: str | Rend
         Number of throws (1-99).
     preset : str or RenderPreset
         ``"sample"`` (960x540 near cameras, 1280x720 drone), ``"full"`` (2704x1520 at 240 fps,
-        3840x2160 at 30 fps) or ``"tiny"`` (tests); see :mod:`trackkit.synthetic.presets`.
+        3840x2160 at 30 fps) or ``"tiny"`` (tests); see :mod:`trackkit.synthetic.presets`. A
+        :class:`RenderPreset` can change anything, e.g. a rolling shutter:
+        ``PRESETS["sample"].with_rolling_shutter(0.004)`` (readout s).
     handedness : {"right", "left"}
     style : {"backhand", "forehand"}
     disc : str, optional
