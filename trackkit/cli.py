@@ -185,8 +185,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", default="sample", help="sample (small) or full (camera sizes)")
     p.add_argument("--handedness", choices=("right", "left"), default="right")
     p.add_argument("--style", choices=("backhand", "forehand"), default="backhand")
-    p.add_argument("--disc", dest="disc_name", default=None, help="library disc (default: drawn per throw)")
-    p.add_argument("--color", default=None, help="disc colour name or B,G,R")
+    p.add_argument("--disc", dest="disc_name", default=None, help="library disc (default: drawn once per session)")
+    p.add_argument("--color", default=None, help="disc colour: a name or R,G,B (0-255)")
     p.set_defaults(func=cmd_sample)
 
     p = sub.add_parser("process", help="measure, simulate and compare every throw of a session")

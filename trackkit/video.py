@@ -963,6 +963,9 @@ class VideoWriter:
         sides rounded to even.
     container_options : dict, optional
         Muxer options, e.g. ``{"movflags": "+faststart"}``.
+    encoder_options : dict, optional
+        Extra encoder options, e.g. ``{"x264-params": "mbtree=0"}`` (they override the
+        defaults above).
 
     Notes
     -----
@@ -985,7 +988,8 @@ class VideoWriter:
                  bitrate: int | None = None, gop: int | None = None, preset: str | None = None,
                  time_base: Fraction | None = None, start_time: float = 0.0,
                  max_width: int | None = None,
-                 container_options: dict[str, str] | None = None) -> None:
+                 container_options: dict[str, str] | None = None,
+                 encoder_options: dict[str, str] | None = None) -> None:
         if not isinstance(path, (str, os.PathLike)):
             raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
         self.path = Path(path)
@@ -1016,6 +1020,7 @@ class VideoWriter:
             raise ValueError(f"start_time must be >= 0 s, got {start_time}")
         self.max_width = max_width
         self._container_options = dict(container_options or {})
+        self._encoder_options = {str(k): str(v) for k, v in (encoder_options or {}).items()}
         self._explicit: bool | None = None
         self._last_ticks: int | None = None
         self._count = 0
@@ -1078,6 +1083,7 @@ class VideoWriter:
                     options["crf"] = str(35 if self.crf is None else self.crf)
             if self.bitrate is not None:
                 stream.bit_rate = self.bitrate
+            options.update(self._encoder_options)
             stream.options = options
         except BaseException:
             container.close()

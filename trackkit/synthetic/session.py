@@ -175,17 +175,8 @@ X264_PARAMS = "mbtree=0:rc-lookahead=10"
 def _writer(path: Path, fps: float, *, bitrate: int | None = None, crf: int | None = None,
             preset: str = "veryfast") -> VideoWriter:
     """The project's VideoWriter with :data:`X264_PARAMS` set on its encoder."""
-    writer = VideoWriter(path, fps=Fraction(fps).limit_denominator(1001), bitrate=bitrate, crf=crf, preset=preset)
-    original = writer._open  # noqa: SLF001 - VideoWriter has no encoder-options argument yet
-
-    def _open(image):
-        original(image)
-        options = dict(writer._stream.options)  # noqa: SLF001
-        options["x264-params"] = X264_PARAMS
-        writer._stream.options = options  # noqa: SLF001
-
-    writer._open = _open  # type: ignore[method-assign]
-    return writer
+    return VideoWriter(path, fps=Fraction(fps).limit_denominator(1001), bitrate=bitrate, crf=crf,
+                       preset=preset, encoder_options={"x264-params": X264_PARAMS})
 
 
 def _write_frames(path: Path, frames, fps: float) -> None:
