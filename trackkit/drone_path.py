@@ -719,7 +719,7 @@ def track_drone_path(
                         missed = 0
                 else:
                     status = _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, settings,
-                                         weak, k in weak)
+                                         weak, k in weak, release_xy)
                     if status == "found":
                         missed = 0
                         stop = _stopped(track, ground_map, settings)
@@ -845,7 +845,7 @@ def _acquire_step(image, buffer, warp, ground_map, k, pts, chains, ring, release
             if len(chain) >= 2:
                 before = chain[-2]
                 predicted = last[3] + (last[3] - before[3]) * dt / (last[1] - before[1])
-                if np.linalg.norm(xy - predicted) > 0.25 * speed * dt + 3 * scale:
+                if np.linalg.norm(xy - predicted) > 0.15 * speed * dt + 1.5 * scale:
                     continue
             new_chains.append(chain + [entry])
             extended = True
@@ -865,10 +865,16 @@ def _acquire_step(image, buffer, warp, ground_map, k, pts, chains, ring, release
         offset = release_xy - a
         return abs(direction[0] * offset[1] - direction[1] * offset[0])
 
+    def steadiness(chain):
+        # departure of the chain from constant velocity, m (a compression ghost of the disc at
+        # its next position makes an uneven chain)
+        xy = np.array([e[3] for e in chain])
+        return float(np.linalg.norm(xy[2:] - 2 * xy[1:-1] + xy[:-2], axis=1).max())
+
     complete = [c for c in complete if miss_distance(c) < settings.acquire_miss]
     if not complete:
         return None
-    best = min(complete, key=miss_distance)
+    best = min(complete, key=lambda c: steadiness(c) + 0.25 * miss_distance(c))
     logger.debug("acquired the disc at frame %d (%d candidate chains)", best[0][0], len(complete))
     return [(e[0], e[1], e[2]) for e in best]
 
@@ -884,7 +890,8 @@ def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nd
 
 
 def _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, settings,
-                weak: set[int] = frozenset(), this_weak: bool = False) -> str:
+                weak: set[int] = frozenset(), this_weak: bool = False,
+                release_xy: np.ndarray = np.zeros(2)) -> str:
     found = [(f, p, px) for f, p, px in track if px is not None]
     strong = [entry for entry in found if entry[0] not in weak]
     # the motion model trusts I/P-frame detections; B-frame ones only while there are too few
@@ -928,6 +935,9 @@ def _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, se
     if best is None and missed and blobs and not this_weak:
         centres = np.array([b.centre for b in blobs])
         near = _segment_distance(centres, last, predicted) <= gate
+        # a landed disc is not the thrower
+        field = ground_map.pixel_to_field(k, centres, 0.0)
+        near &= np.linalg.norm(field - release_xy, axis=1) > settings.thrower_radius
         if near.any():
             # the landing hypothesis: the candidate closest to the last detection
             index = int(np.argmin(np.where(near, np.linalg.norm(centres - last, axis=1), np.inf)))
@@ -1097,3 +1107,4 @@ def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings:
     return replace(path, t=t, xy=smooth, xy_raw=xy_raw, heights=heights,
                    release_time=float("nan") if release_time is None else float(release_time),
                    release_time_unc=rt_unc, heading=heading, heading_unc=heading_unc, speed=speed, message=message)
+

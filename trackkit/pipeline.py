@@ -88,6 +88,10 @@ class ProcessSettings:
     parallax_iterations : int
         Rounds of (simulate -> re-map the drone path with the simulated heights).
     drone : DroneTrackSettings
+    registration_min_inliers : int
+        Feature matches a drone frame needs to be registered on its own (calibration's
+        ``register_drone_video``; fewer are interpolated). A hovering drone over mown grass in
+        compressed video gives 30-50 matches per frame, which register to well under a pixel.
     progress : bool
         tqdm progress bars (per throw and camera).
     """
@@ -101,6 +105,7 @@ class ProcessSettings:
     seed: int = 0
     parallax_iterations: int = 2
     drone: DroneTrackSettings = field(default_factory=DroneTrackSettings)
+    registration_min_inliers: int = 15
     progress: bool = True
 
     def __post_init__(self) -> None:
@@ -116,6 +121,7 @@ class ProcessSettings:
         """The settings that change a throw's results (part of the cache key)."""
         return {"monte_carlo_samples": self.monte_carlo_samples, "seed": self.seed,
                 "parallax_iterations": self.parallax_iterations, "drone": asdict(self.drone),
+                "registration_min_inliers": self.registration_min_inliers,
                 "recording": self.recording}
 
 
@@ -391,14 +397,15 @@ def _drone_path(session: Session, throw: Throw, cameras: dict, extras: dict, rel
     camera = cameras.get("drone")
     entry = session.camera_for_role("drone")
     height = entry.height if entry is not None and entry.height else extras.get("drone", {}).get("height")
-    ground = drone_ground_map(video, gcps, camera=camera, height=height)
+    options = {"min_inliers": settings.registration_min_inliers}
+    ground = drone_ground_map(video, gcps, camera=camera, height=height, **options)
     if not ground.ok and camera is not None and gcps and all(g.pixel is None for g in gcps):
         # cones not found in this clip: look for them where the calibrated drone saw them
         from dataclasses import replace as _replace
 
         hints = camera.project(np.array([[g.x, g.y, 0.0] for g in gcps]))
         hinted = [_replace(g, pixel=(float(u), float(v))) for g, (u, v) in zip(gcps, hints)]
-        retry = drone_ground_map(video, hinted, camera=camera, height=height)
+        retry = drone_ground_map(video, hinted, camera=camera, height=height, **options)
         if retry.ok:
             notes.append("drone: ground control from the calibrated drone pose (cones not found in this clip: "
                          f"{ground.reason})")
@@ -470,7 +477,22 @@ def _nominal_heights(path: DronePath, throw: Throw, session: Session, disc, wind
         traj = simulate(disc, release, wind)
     except Exception:  # a failed nominal simulation only loses the parallax correction
         return None
-    return traj.t, traj.position[:, 2]
+    return _parallax_heights(traj, path)
+
+
+def _parallax_heights(trajectory, path: DronePath) -> tuple[np.ndarray, np.ndarray]:
+    """The simulated height profile (t, z) for the drone path's parallax correction.
+
+    When the drone saw the landing, the simulated time axis is stretched to the measured
+    flight time, so the disc is on the ground when the drone sees it land: an error of the
+    measured release (pitch, speed) then changes the heights' amplitude, not their timing
+    (benchmarks/bench_drone.py measures the effect).
+    """
+    t, z = trajectory.t, trajectory.position[:, 2]
+    if path.landed and len(path) and np.isfinite(path.t[-1]) and path.t[-1] > 0.5:
+        stretch = float(np.clip(path.t[-1] / trajectory.t[-1], 0.5, 2.0))
+        return t * stretch, z
+    return t, z
 
 
 def _uncertainty(params: dict, throw: Throw):
@@ -616,7 +638,7 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
         try:
             trajectory = simulate(disc, release, wind)
             for _ in range(iterations):
-                path = path.with_height(ground.ground_map, (trajectory.t, trajectory.position[:, 2]),
+                path = path.with_height(ground.ground_map, _parallax_heights(trajectory, path),
                                         settings=settings.drone, release_height=throw.release_height)
                 update_yaw(path.heading, path.heading_unc, "drone path initial heading")
                 release, sim_reason = _release_parameters(params, throw, session, release_xy)
