@@ -123,7 +123,7 @@ class DroneTrackSettings:
     shadow_factor_min: float = 0.25
     threshold_sigma: float = 6.0
     min_contrast: float = 14.0
-    acquire_radius: float = 25.0
+    acquire_radius: float = 15.0
     thrower_radius: float = 2.5
     acquire_start: float = 6.0
     acquire_miss: float = 2.5
@@ -1108,3 +1108,98 @@ def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings:
                    release_time=float("nan") if release_time is None else float(release_time),
                    release_time_unc=rt_unc, heading=heading, heading_unc=heading_unc, speed=speed, message=message)
 
+
+
+# ------------------------------------------------------------------------------------ ground map
+class _StridedFrames(list):
+    """Every ``stride``-th BGR frame of a video, decoded when first asked for, in order.
+
+    A ``list`` to :func:`calibration.video.iter_frames` (which takes a list of arrays), so the
+    calibration package's registration runs on a subset of the frames without holding them all
+    in memory: frame 0 is kept (the ground control points are found in it), the others are
+    decoded on the way.
+    """
+
+    def __init__(self, path: str | os.PathLike, stride: int, count: int) -> None:
+        super().__init__()
+        self._path, self._stride, self._count = Path(path), int(stride), int(count)
+        self._reader = None
+        self._next = 0
+        self._first: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __bool__(self) -> bool:
+        return self._count > 0
+
+    def __iter__(self):
+        return (self[i] for i in range(self._count))
+
+    def __getitem__(self, index):
+        if not isinstance(index, (int, np.integer)) or not 0 <= index < self._count:
+            raise IndexError(f"strided frame {index!r} outside 0..{self._count - 1}")
+        if index == 0 and self._first is not None:
+            return self._first
+        from trackkit.video import read_frames
+
+        if self._reader is None or index < self._next:
+            self._reader = read_frames(self._path, every=self._stride, strict=False)
+            self._next = 0
+        image = None
+        while self._next <= index:
+            frame = next(self._reader, None)
+            if frame is None:
+                raise IndexError(f"{self._path}: ended before strided frame {index}")
+            image = frame.image
+            self._next += 1
+        if index == 0:
+            self._first = image
+        return image
+
+
+def clip_ground_map(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any = None, height: float | None = None,
+                    stride: int = 3, **registration_options: Any) -> Any:
+    """Ground map of every frame of a drone clip, registering only every ``stride``-th frame.
+
+    The calibration package's :func:`calibration.drone.drone_ground_map` runs on every
+    ``stride``-th frame (cones in frame 0, feature registration of the others); the frames in
+    between get linearly interpolated homographies (a hovering drone drifts and turns smoothly:
+    over 0.1 s the interpolation error is far below a pixel), which cuts the feature matching,
+    the costliest step, by ``stride``.
+
+    Returns
+    -------
+    calibration.drone.DroneGroundResult
+        With ``ground_map`` covering every frame of the clip (``status`` and ``reason`` as the
+        calibration package reports them).
+    """
+    from dataclasses import replace as _replace
+
+    from calibration.drone import DroneGroundMap, DroneRegistration, drone_ground_map
+    from trackkit.video import VideoError, read_timestamps
+
+    try:
+        count = len(read_timestamps(video, strict=False))
+    except VideoError as exc:
+        from calibration.drone import DroneGroundResult
+
+        return DroneGroundResult("failed", reason=str(exc))
+    stride = max(1, int(stride))
+    strided = _StridedFrames(video, stride, (count + stride - 1) // stride)
+    result = drone_ground_map(strided, gcps, camera=camera, height=height, **registration_options)
+    if not result.ok or result.registration is None:
+        return result
+    coarse = result.registration
+    index = np.arange(count) / stride
+    lo = np.clip(np.floor(index).astype(int), 0, coarse.frame_count - 1)
+    hi = np.clip(lo + 1, 0, coarse.frame_count - 1)
+    weight = (index - lo)[:, None, None]
+    stack = (1 - weight) * coarse.homographies[lo] + weight * coarse.homographies[hi]
+    stack /= stack[:, 2:3, 2:3]
+    registration = DroneRegistration(
+        homographies=stack, inliers=np.repeat(coarse.inliers, stride)[:count],
+        rms_px=np.repeat(coarse.rms_px, stride)[:count], registered=np.repeat(coarse.registered, stride)[:count],
+        size=coarse.size, fps=coarse.fps, warnings=coarse.warnings)
+    ground_map = DroneGroundMap.from_registration(result.ground_h, registration, camera=camera, height=height)
+    return _replace(result, ground_map=ground_map, registration=registration)

@@ -92,6 +92,9 @@ class ProcessSettings:
         Feature matches a drone frame needs to be registered on its own (calibration's
         ``register_drone_video``; fewer are interpolated). A hovering drone over mown grass in
         compressed video gives 30-50 matches per frame, which register to well under a pixel.
+    registration_stride : int
+        Register every n-th drone frame and interpolate the others
+        (:func:`trackkit.drone_path.clip_ground_map`).
     progress : bool
         tqdm progress bars (per throw and camera).
     """
@@ -106,6 +109,7 @@ class ProcessSettings:
     parallax_iterations: int = 2
     drone: DroneTrackSettings = field(default_factory=DroneTrackSettings)
     registration_min_inliers: int = 15
+    registration_stride: int = 3
     progress: bool = True
 
     def __post_init__(self) -> None:
@@ -122,6 +126,7 @@ class ProcessSettings:
         return {"monte_carlo_samples": self.monte_carlo_samples, "seed": self.seed,
                 "parallax_iterations": self.parallax_iterations, "drone": asdict(self.drone),
                 "registration_min_inliers": self.registration_min_inliers,
+                "registration_stride": self.registration_stride,
                 "recording": self.recording}
 
 
@@ -387,8 +392,8 @@ def _drone_path(session: Session, throw: Throw, cameras: dict, extras: dict, rel
     video = throw.videos.get("drone")
     if video is None:
         return None, None, throw.missing.get("drone", "no drone video")
-    from calibration.drone import drone_ground_map
     from calibration.session import load_calibration_config
+    from trackkit.drone_path import clip_ground_map
 
     try:
         gcps = load_calibration_config(session.folder).ground_control
@@ -397,15 +402,15 @@ def _drone_path(session: Session, throw: Throw, cameras: dict, extras: dict, rel
     camera = cameras.get("drone")
     entry = session.camera_for_role("drone")
     height = entry.height if entry is not None and entry.height else extras.get("drone", {}).get("height")
-    options = {"min_inliers": settings.registration_min_inliers}
-    ground = drone_ground_map(video, gcps, camera=camera, height=height, **options)
+    options = {"min_inliers": settings.registration_min_inliers, "stride": settings.registration_stride}
+    ground = clip_ground_map(video, gcps, camera=camera, height=height, **options)
     if not ground.ok and camera is not None and gcps and all(g.pixel is None for g in gcps):
         # cones not found in this clip: look for them where the calibrated drone saw them
         from dataclasses import replace as _replace
 
         hints = camera.project(np.array([[g.x, g.y, 0.0] for g in gcps]))
         hinted = [_replace(g, pixel=(float(u), float(v))) for g, (u, v) in zip(gcps, hints)]
-        retry = drone_ground_map(video, hinted, camera=camera, height=height, **options)
+        retry = clip_ground_map(video, hinted, camera=camera, height=height, **options)
         if retry.ok:
             notes.append("drone: ground control from the calibrated drone pose (cones not found in this clip: "
                          f"{ground.reason})")
