@@ -26,6 +26,7 @@ calibration, unreadable video) leaves that value NaN with a reason and never sto
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import os
@@ -244,6 +245,109 @@ def _camera_pass(role: str, video: Path, camera, release_height: float, diameter
     return obs, "ok"
 
 
+#: Physically plausible ranges of a release (CSV units). A fit outside them comes from a wrong
+#: track (another blob, the hand, a shadow) and is reported missing, never as a value.
+PLAUSIBLE = {"speed_mps": (5.0, 40.0), "pitch_deg": (-25.0, 45.0), "roll_deg": (-80.0, 80.0),
+             "nose_deg": (-30.0, 30.0), "yaw_deg": (-60.0, 60.0), "spin_radps": (10.0, 400.0)}
+#: Release point box, field m: |y| (across) and z (height) of the fitted release position.
+RELEASE_BOX = {"abs_y": 1.2, "z": (0.3, 2.6)}
+#: Largest RMS of a camera's reprojection residuals over their expected noise in the joint fit.
+MAX_NORMALIZED_RMS = 3.0
+#: Largest shift of a camera's release instant from its prior, in prior standard deviations.
+MAX_TAU_SHIFT = 5.0
+#: Fewest clean frames a camera must contribute to the fits.
+MIN_FRAMES = 5
+
+
+def _implausible_motion(motion, values) -> str:
+    """Reason the motion fit is physically implausible, or ""."""
+    speed, pitch, yaw = values[0], math.degrees(values[1]), math.degrees(values[2])
+    for name, value in (("speed_mps", speed), ("pitch_deg", pitch), ("yaw_deg", yaw)):
+        lo, hi = PLAUSIBLE[name]
+        if not lo <= value <= hi:
+            return (f"implausible motion fit ({name} {value:.1f} outside {lo:g}..{hi:g}): "
+                    "the tracks are not the disc's flight")
+    y, z = float(motion.p0[1]), float(motion.p0[2])
+    zlo, zhi = RELEASE_BOX["z"]
+    if abs(y) > RELEASE_BOX["abs_y"] or not zlo <= z <= zhi:
+        return (f"implausible release point (y {y:.2f} m, z {z:.2f} m; expected |y| <= "
+                f"{RELEASE_BOX['abs_y']} m, z {zlo}..{zhi} m): the tracks are not the disc's flight")
+    return ""
+
+
+def _camera_badness(motion) -> dict:
+    """Per camera: max(normalised rms / gate, |tau shift| / gate); > 1 fails the consistency gate."""
+    return {n: max(motion.normalized_rms.get(n, 0.0) / MAX_NORMALIZED_RMS,
+                   abs(motion.tau_shift.get(n, 0.0)) / MAX_TAU_SHIFT) for n in motion.used}
+
+
+def _rescan_clock(track: CameraTrackData, motion) -> CameraTrackData | None:
+    """Give a camera inconsistent with the others a second chance with a free clock offset.
+
+    Scans the release video time over the 0.5 s before the camera's first detection with the
+    other cameras' motion held fixed (a camera whose view of the release is hidden starts its
+    track late, so its prior is wrong); returns the track with the best offset as a tight prior,
+    or None when no offset makes its residuals consistent.
+    """
+    taus = track.pts[0] - np.arange(0.0, 0.5, 5e-4)
+    t = track.pts[None, :] - taus[:, None]  # (T, N)
+    pos = motion.p0 + motion.v0 * t[..., None] + 0.5 * motion.a * t[..., None] ** 2
+    px = track.camera.project(pos.reshape(-1, 3)).reshape(t.shape + (2,))
+    res = (px - track.centre[None]) / track.sigma[None, :, None]
+    with np.errstate(invalid="ignore"):
+        score = np.sqrt(np.mean(np.sum(res ** 2, axis=2) / 2, axis=1))
+    score = np.where(np.isfinite(score), score, np.inf)
+    k = int(np.argmin(score))
+    if not score[k] <= MAX_NORMALIZED_RMS:
+        return None
+    return dataclasses.replace(track, tau0=float(taus[k]), tau_sigma=1e-3)
+
+
+def _gated_motion(tracks: list, release_height: float, diameter: float):
+    """Joint motion fit with the cross-camera consistency gate.
+
+    A camera whose residuals or clock offset disagree with the others (wrong blob, late track)
+    is left out and the rest refitted; it comes back with a rescanned clock offset if that makes
+    it consistent. Returns (MotionFit or None, {camera name: reason left out}).
+    """
+    dropped: dict[str, str] = {}
+    tracks = list(tracks)
+    if not tracks:
+        return None, dropped
+    motion = fit_motion(tracks, release_height=release_height, diameter=diameter)
+    while motion.ok and len(tracks) > 1:
+        bad = _camera_badness(motion)
+        worst = max(bad, key=bad.get)
+        if bad[worst] <= 1.0:
+            break
+        track = next(tr for tr in tracks if tr.camera.name == worst)
+        why = (f"inconsistent with the other cameras (residuals {motion.normalized_rms[worst]:.1f}x the "
+               f"expected noise, clock shift {motion.tau_shift[worst]:+.1f} sigma)")
+        rest = [tr for tr in tracks if tr is not track]
+        base = fit_motion(rest, release_height=release_height, diameter=diameter)
+        if not base.ok:
+            break
+        retry = _rescan_clock(track, base)
+        if retry is not None and worst not in dropped:
+            again = fit_motion(rest + [retry], release_height=release_height, diameter=diameter)
+            if again.ok and _camera_badness(again)[worst] <= 1.0:
+                tracks = rest + [retry]
+                motion = again
+                dropped[worst] = ""  # re-admitted with its own clock; do not retry again
+                continue
+        tracks = rest
+        motion = base
+        dropped[worst] = why
+        log.info("motion fit: camera %s left out: %s", worst, why)
+    if motion.ok and len(tracks) == 1:
+        name = tracks[0].camera.name
+        if motion.normalized_rms[name] > MAX_NORMALIZED_RMS:
+            motion = dataclasses.replace(motion, ok=False, message=(
+                f"motion fit poor: {name} residuals {motion.normalized_rms[name]:.1f}x the expected "
+                "noise (a wrong track?)"))
+    return motion, {n: w for n, w in dropped.items() if w}
+
+
 def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, handedness: str = "right",
                     style: str = "backhand", diameter: float = 0.211, throw: str | None = None,
                     videos: dict | None = None) -> ReleaseMeasurement:
@@ -300,7 +404,7 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
     windows = {}
     for role, obs in observations.items():
         sel = _clean_window(obs)
-        if sel.size < 3:
+        if sel.size < MIN_FRAMES:
             statuses[role] = f"disc seen clearly in only {sel.size} frames after the release ({paths[role]})"
             continue
         windows[role] = sel
@@ -310,18 +414,31 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
                                       apparent_major(obs.covariance[sel]), float(obs.pts[sel[0]] - 3 * period),
                                       4 * period))
     params: dict[str, Measured] = {}
-    motion = fit_motion(tracks, release_height=release_height, diameter=diameter) if tracks else None
+    role_of = {cameras[r].name: r for r in observations}
+    motion, dropped = _gated_motion(tracks, release_height, diameter)
+    for name, why in dropped.items():
+        role = role_of[name]
+        statuses[role] = f"{why} ({paths[role]})"
+        windows.pop(role, None)
+    tracks = [tr for tr in tracks if tr.camera.name not in dropped]
     release_position = np.full(3, np.nan)
+    values = cov = None
+    if motion is not None and motion.ok:
+        values, cov = motion.derived()
+        implausible = _implausible_motion(motion, values)
+        if implausible:
+            motion = dataclasses.replace(motion, ok=False, message=implausible)
     if motion is None or not motion.ok:
         reason = "no camera saw the disc fly clearly" if motion is None else motion.message
         for name in ("speed_mps", "pitch_deg", "yaw_deg"):
             params[name] = _missing(name, reason)
     else:
-        values, cov = motion.derived()
         used = ", ".join(f"{n} {motion.used[n]} frames (rms {motion.rms[n]:.2f} px)" for n in motion.used)
         prov = f"joint 3D motion fit over {used}"
         if len(motion.used) > 1:
             prov += "; cameras combined"
+        if dropped:
+            prov += "; left out: " + "; ".join(f"{n} ({w})" for n, w in dropped.items())
         params["speed_mps"] = _measured("speed_mps", values[0], math.sqrt(cov[0, 0]), prov)
         params["pitch_deg"] = _measured("pitch_deg", math.degrees(values[1]), math.degrees(math.sqrt(cov[1, 1])), prov)
         params["yaw_deg"] = _measured("yaw_deg", math.degrees(values[2]), math.degrees(math.sqrt(cov[2, 2])), prov)
@@ -332,7 +449,7 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
     if motion is not None and motion.ok:
         data = []
         for tr in tracks:
-            role = tr.camera.name if tr.camera.name in observations else tr.camera.role
+            role = role_of[tr.camera.name]
             obs = observations[role]
             sel = windows[role]
             t = obs.pts[sel] - motion.tau[tr.camera.name]
@@ -342,6 +459,13 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
             px2 = tr.camera.project(pos + vel * 1e-3)
             data.append(AttitudeData(tr.camera, pos, (px2 - px) / 1e-3, obs.covariance[sel], obs.scale))
         attitude = fit_attitude(data, values[1], values[2], diameter=diameter)
+        if attitude.ok:
+            for name, value in (("roll_deg", math.degrees(attitude.roll)), ("nose_deg", math.degrees(attitude.nose))):
+                lo, hi = PLAUSIBLE[name]
+                if not lo <= value <= hi:
+                    attitude = dataclasses.replace(attitude, ok=False, message=(
+                        f"implausible attitude fit ({name} {value:.1f} outside {lo:g}..{hi:g})"))
+                    break
         if attitude.ok:
             # nose is relative to the velocity: the launch angle's uncertainty adds to it
             h = 1e-4
@@ -375,6 +499,10 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
                                       attitude.normal, diameter)
         period = float(np.median(np.diff(obs.pts)))
         spin = fit_spin(t, angle, period)
+        lo, hi = PLAUSIBLE["spin_radps"]
+        if spin.ok and not lo <= spin.rate <= hi:
+            spin = dataclasses.replace(spin, ok=False, message=f"implausible spin {spin.rate:.0f} rad/s "
+                                       f"(outside {lo:g}..{hi:g})")
         if spin.ok:
             prov = (f"ground camera plate line, {spin.frames} frames, line fit vs time (rms "
                     f"{math.degrees(spin.rms):.1f} deg), periodogram {spin.spectral_rate:.1f} rad/s")

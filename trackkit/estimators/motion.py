@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -84,6 +84,11 @@ class MotionFit:
         Detections used per camera.
     ok : bool
     message : str
+    normalized_rms : dict of str to float
+        RMS of each camera's reprojection residuals over their expected noise (about 1 for a
+        camera consistent with the others; a wrong blob or a camera off by a frame gives much more).
+    tau_shift : dict of str to float
+        Fitted release video time minus its prior, in prior standard deviations.
     """
 
     p0: NDArray[np.float64]
@@ -96,6 +101,8 @@ class MotionFit:
     used: dict
     ok: bool
     message: str = ""
+    normalized_rms: dict = field(default_factory=dict)
+    tau_shift: dict = field(default_factory=dict)
 
     def derived(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Speed (m/s), pitch (rad), yaw (rad) and their 3x3 covariance."""
@@ -229,15 +236,21 @@ def fit_motion(tracks: list[CameraTrackData], *, release_height: float = 1.5,
     cov = jtj_inv * max(chi2, 1.0)
     rms = {}
     used = {}
+    nrms = {}
+    shift = {}
     for k, tr in enumerate(tracks):
         px = tr.camera.project(model(x, tr, k))
-        rms[tr.camera.name] = float(np.sqrt(np.mean(np.sum((px - tr.centre) ** 2, axis=1))))
+        res = px - tr.centre
+        rms[tr.camera.name] = float(np.sqrt(np.mean(np.sum(res ** 2, axis=1))))
+        nrms[tr.camera.name] = float(np.sqrt(np.mean(np.sum((res / tr.sigma[:, None]) ** 2, axis=1) / 2)))
+        shift[tr.camera.name] = float((x[9 + k] - tr.tau0) / tr.tau_sigma)
         used[tr.camera.name] = int(len(tr.pts))
     speed = float(np.linalg.norm(x[3:6]))
     ok = bool(sol.success and 3.0 < speed < 80.0 and np.all(np.isfinite(cov[:6, :6])))
     message = "" if ok else f"motion fit failed ({sol.message}; speed {speed:.1f} m/s)"
     return MotionFit(x[0:3].copy(), x[3:6].copy(), x[6:9].copy(),
-                     {n: float(x[9 + k]) for k, n in enumerate(names)}, cov, rms, chi2, used, ok, message)
+                     {n: float(x[9 + k]) for k, n in enumerate(names)}, cov, rms, chi2, used, ok, message,
+                     nrms, shift)
 
 
 def apparent_major(covariance: NDArray[np.float64]) -> NDArray[np.float64]:
