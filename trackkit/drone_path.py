@@ -116,6 +116,8 @@ class DroneTrackSettings:
         s, the release may precede the first detection by at most this.
     smooth_window : int
         Frames of the local quadratic smoother of the mapped path (odd; 1 = no smoothing).
+    max_fill : int
+        Longest run of frames without a detection that is interpolated; longer gaps stay NaN.
     """
 
     disc_diameter: float = 0.211
@@ -139,6 +141,7 @@ class DroneTrackSettings:
     release_window: float = 1.0
     max_release_gap: float = 0.6
     smooth_window: int = 5
+    max_fill: int = 6
 
     def __post_init__(self) -> None:
         if not self.reference_offsets or min(self.reference_offsets) < 1:
@@ -160,8 +163,8 @@ class DronePath:
     t : ndarray, shape (N,)
         s since release (``pts - release_time``; NaN where the release time is unknown).
     xy : ndarray, shape (N, 2)
-        Field m, parallax-corrected and lightly smoothed; frames where the disc was not seen are
-        interpolated (see ``found``).
+        Field m, parallax-corrected and lightly smoothed; short runs of frames where the disc
+        was not seen are interpolated (see ``found``), longer ones are NaN.
     pixels : ndarray, shape (N, 2)
         Drone image pixels (distorted, as in the video) of the disc centre; NaN where not found.
     frames : ndarray of int, shape (N,)
@@ -1075,11 +1078,19 @@ def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings:
     if (~found).any() and found.sum() >= 2:
         for c in range(2):
             pixels_filled[~found, c] = np.interp(path.pts[~found], path.pts[found], path.pixels[found, c])
+        # a long gap is not bridged: a straight line in the image is not the disc's curve
+        index = np.flatnonzero(found)
+        position = np.searchsorted(index, np.arange(len(found)))
+        before = index[np.clip(position - 1, 0, len(index) - 1)]
+        after = index[np.clip(position, 0, len(index) - 1)]
+        gap = np.where(found, 0, after - before - 1)
+        pixels_filled[gap > settings.max_fill] = np.nan
 
     def mapped(heights):
-        out = np.empty((len(frames), 2))
+        out = np.full((len(frames), 2), np.nan)
         for i, (k, px, h) in enumerate(zip(frames, pixels_filled, heights)):
-            out[i] = ground_map.pixel_to_field(int(k), px[None], float(h))[0]
+            if np.isfinite(px[0]):
+                out[i] = ground_map.pixel_to_field(int(k), px[None], float(h))[0]
         return out
 
     release_time = path.release_time if np.isfinite(path.release_time) else None
@@ -1102,7 +1113,12 @@ def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings:
         heights = new_heights
         xy = mapped(heights)
     xy_raw = np.where(found[:, None], xy, np.nan)
-    smooth = np.column_stack([_smooth(path.pts, xy[:, c], settings.smooth_window) for c in range(2)])
+    smooth = np.full_like(xy, np.nan)
+    finite = np.isfinite(xy[:, 0])
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], finite.astype(int), [0]])))
+    for start, stop in zip(edges[::2], edges[1::2]):  # each stretch without a long gap
+        for c in range(2):
+            smooth[start:stop, c] = _smooth(path.pts[start:stop], xy[start:stop, c], settings.smooth_window)
     t = path.pts - release_time if release_time is not None else np.full(len(frames), np.nan)
     return replace(path, t=t, xy=smooth, xy_raw=xy_raw, heights=heights,
                    release_time=float("nan") if release_time is None else float(release_time),

@@ -468,18 +468,31 @@ def _release_parameters(params: dict, throw: Throw, session: Session, release_xy
 
 
 def _nominal_heights(path: DronePath, throw: Throw, session: Session, disc, wind) -> tuple[np.ndarray, np.ndarray] | None:
-    """A height profile from a nominal throw with the drone's speed and heading (no release parameters)."""
+    """A height profile without release parameters: a throw with the drone's speed and heading
+    whose launch angle is chosen so that it stays in the air as long as the drone saw it fly."""
+    from scipy.optimize import brentq
+
     from simcore import ReleaseParameters, simulate
 
     if not (np.isfinite(path.speed) and np.isfinite(path.heading)):
         return None
-    pitch = math.radians(10.0)
-    try:
+    spin_direction = _spin_direction(session.handedness, session.style)
+
+    def flight(pitch):
         release = ReleaseParameters(speed=max(path.speed / math.cos(pitch), 1.0), spin=5.2 * max(path.speed, 1.0),
-                                    pitch=pitch, roll=math.radians(10.0), nose=0.0, yaw=path.heading,
-                                    release_height=throw.release_height,
-                                    spin_direction=_spin_direction(session.handedness, session.style))
-        traj = simulate(disc, release, wind)
+                                    pitch=pitch, roll=math.radians(5.0), nose=0.0, yaw=path.heading,
+                                    release_height=throw.release_height, spin_direction=spin_direction)
+        return simulate(disc, release, wind)
+
+    try:
+        pitch = math.radians(10.0)
+        if path.landed and len(path) and np.isfinite(path.t[-1]):
+            measured = float(path.t[-1])
+            low, high = math.radians(-5.0), math.radians(35.0)
+            f_low, f_high = flight(low).flight_time - measured, flight(high).flight_time - measured
+            if f_low < 0 < f_high:
+                pitch = brentq(lambda p: flight(p).flight_time - measured, low, high, xtol=1e-3)
+        traj = flight(pitch)
     except Exception:  # a failed nominal simulation only loses the parallax correction
         return None
     return _parallax_heights(traj, path)
