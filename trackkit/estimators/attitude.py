@@ -10,8 +10,9 @@ image velocity (exposure time).
 The normal is parametrised directly by the release definition: ``(roll, nose)`` with pitch and
 yaw from the motion fit, ``n = normal_from_release(roll, nose, pitch, yaw)``, so the fit returns
 the Table 1 angles; the uncertainty of pitch (and yaw) is propagated into nose (and roll)
-afterwards, since nose is the attitude *relative* to the velocity. Several starts cover the
-two-fold ambiguity of a single view (normal tilted toward or away from a camera).
+afterwards, since nose is the attitude *relative* to the velocity. A coarse grid of the cost
+picks the starts (the two best separated minima: the two-fold ambiguity of a single view,
+normal tilted toward or away from a camera), each refined by one local least-squares fit.
 """
 
 from __future__ import annotations
@@ -92,7 +93,8 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
     diameter : float
         Disc diameter, m.
     starts : tuple of (roll, nose), optional
-        Starting points, rad (default a grid over +-60 deg roll, +-20 deg nose).
+        Starting points, rad (default: the best minima of a coarse grid over +-60 deg roll and
+        +-25 deg nose, each refined once).
 
     Returns
     -------
@@ -109,12 +111,21 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
         size = np.sqrt(np.maximum(np.trace(d.covariance, axis1=1, axis2=2), 1e-6))
         weights.append(1.0 / (0.25 / d.scale * 2.0 * size + 0.05 / d.scale ** 2))
     n_cam = len(data)
+    cache: dict = {}
+
+    def silhouettes(roll, nose):
+        # the silhouettes depend on (roll, nose) only: the nuisances' finite-difference steps reuse them
+        key = (float(roll), float(nose))
+        if key not in cache:
+            if len(cache) > 64:
+                cache.clear()
+            normal = normal_from_release(roll, nose, pitch, yaw)
+            cache[key] = [moments_to_ellipse(silhouette_moments(j, normal, diameter)[1]) for j in jacs]
+        return cache[key]
 
     def predict(x, k):
-        normal = normal_from_release(x[0], x[1], pitch, yaw)
-        _, cov = silhouette_moments(jacs[k], normal, diameter)
+        axes, angle = silhouettes(x[0], x[1])[k]
         # boundary offset of the segmentation: both semi-axes grow by delta
-        axes, angle = moments_to_ellipse(cov)
         a = axes[:, 0] + x[2 + 2 * k]
         b = np.maximum(axes[:, 1] + x[2 + 2 * k], 0.05)
         c, s_ = np.cos(angle), np.sin(angle)
@@ -134,15 +145,29 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
             out.append(np.array([x[2 + 2 * k] / (1.0 / d.scale), x[3 + 2 * k] / 4e-3]))
         return np.concatenate(out)
 
-    if starts is None:
-        starts = tuple((math.radians(r), math.radians(n)) for r in (-45, -15, 15, 45) for n in (-12, 8))
-    best = None
     lower = np.concatenate([[-1.5, -1.5], np.tile([-3.0, 0.0], n_cam)])
     upper = np.concatenate([[1.5, 1.5], np.tile([3.0, 5e-3], n_cam)])
+    nuisance0 = np.tile([0.3, 5e-4], n_cam)
+    if starts is None:
+        # coarse grid of the cost with the nuisances at their typical values, then one local
+        # refinement from each of the two best separated grid minima (the two-fold ambiguity)
+        grid = [(math.radians(r), math.radians(n)) for r in np.arange(-60.0, 60.1, 7.5)
+                for n in np.arange(-25.0, 25.1, 5.0)]
+        costs = np.array([float(np.sum(residuals(np.concatenate([g, nuisance0])) ** 2)) for g in grid])
+        cache.clear()
+        order = np.argsort(costs)
+        chosen = [grid[order[0]]]
+        for i in order[1:]:
+            if all(math.hypot(grid[i][0] - c[0], grid[i][1] - c[1]) > math.radians(20) for c in chosen):
+                if costs[i] < 4.0 * costs[order[0]] + 1e-9:
+                    chosen.append(grid[i])
+                break
+        starts = tuple(chosen)
+    best = None
     for s in starts:
-        x0 = np.concatenate([s, np.tile([0.3, 5e-4], n_cam)])
+        x0 = np.concatenate([s, nuisance0])
         x0 = np.clip(x0, lower + 1e-9, upper - 1e-9)
-        sol = least_squares(residuals, x0, bounds=(lower, upper), method="trf", x_scale="jac", max_nfev=200)
+        sol = least_squares(residuals, x0, bounds=(lower, upper), method="trf", x_scale="jac", max_nfev=100)
         if best is None or sol.cost < best.cost:
             best = sol
     sol = best

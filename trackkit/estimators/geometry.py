@@ -31,6 +31,7 @@ __all__ = [
     "outline_offsets",
     "projection_jacobian",
     "silhouette_moments",
+    "profile_rings",
     "moments_to_ellipse",
     "plane_basis",
     "normal_from_release",
@@ -38,20 +39,33 @@ __all__ = [
 ]
 
 _HULL_CACHE: dict[tuple[float, int], NDArray[np.float64]] = {}
+_RINGS_CACHE: dict[float, NDArray[np.float64]] = {}
 
 
 def _profile_hull(diameter: float) -> NDArray[np.float64]:
-    """Outer convex hull of the disc's ``(r, z)`` profile (r >= 0 side), shape (M, 2), m."""
+    """Outer convex hull of the disc's ``(r, z)`` profile (r >= 0 side), shape (M, 2), m.
+
+    The whole hull: the dome's top (up to 3 mm above the rim's top at the nose) and the rim
+    foot both reach the silhouette when the disc is seen nearly edge-on.
+    """
     rz = simcore.profile_polyline(simcore.DiscProfile().scaled(diameter))
     pts = np.vstack([rz, rz * [-1.0, 1.0]]).astype(np.float32)
     hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
-    hull = hull[hull[:, 0] >= 0.75 * diameter / 2]  # only the rim shapes the silhouette
-    if hull.shape[0] > 10:
+    hull = hull[hull[:, 0] >= 0]
+    if hull.shape[0] > 16:
         # keep the extremes (top, bottom, outermost) and thin the rest evenly
         keep = {int(np.argmax(hull[:, 1])), int(np.argmin(hull[:, 1])), int(np.argmax(hull[:, 0]))}
-        keep |= set(np.linspace(0, hull.shape[0] - 1, 8).astype(int).tolist())
+        keep |= set(np.linspace(0, hull.shape[0] - 1, 14).astype(int).tolist())
         hull = hull[sorted(keep)]
     return hull
+
+
+def profile_rings(diameter: float) -> NDArray[np.float64]:
+    """The disc's convex hull as a stack of horizontal circles: rows ``(r, z)``, m, shape (M, 2)."""
+    key = round(float(diameter), 6)
+    if key not in _RINGS_CACHE:
+        _RINGS_CACHE[key] = _profile_hull(diameter)
+    return _RINGS_CACHE[key]
 
 
 def outline_offsets(diameter: float, azimuths: int = 48) -> NDArray[np.float64]:
@@ -128,8 +142,14 @@ def projection_jacobian(camera, points: NDArray[np.float64], step: float = 1e-3)
 
 
 def silhouette_moments(jacobians: NDArray[np.float64], normals: NDArray[np.float64],
-                       diameter: float, azimuths: int = 36) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                       diameter: float, directions: int = 96) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Area, centroid offset and covariance of predicted disc silhouettes.
+
+    The disc's convex hull is a stack of horizontal circles (:func:`profile_rings`); under the
+    linearised projection each circle is an ellipse ``c_j + r_j (A cos(phi) + B sin(phi))``
+    (``A = J e1``, ``B = J e2``, ``c_j = z_j J n``) whose support point in any image direction is
+    analytic. The silhouette is the polygon of the union's support points in ``directions``
+    evenly spaced directions (exact outline points; its moments converge as 1/directions^2).
 
     Parameters
     ----------
@@ -139,6 +159,8 @@ def silhouette_moments(jacobians: NDArray[np.float64], normals: NDArray[np.float
         Disc top normal, field frame (unit).
     diameter : float
         m.
+    directions : int
+        Support directions of the outline polygon.
 
     Returns
     -------
@@ -149,22 +171,32 @@ def silhouette_moments(jacobians: NDArray[np.float64], normals: NDArray[np.float
     """
     jac = np.asarray(jacobians, dtype=float).reshape(-1, 2, 3)
     normals = np.broadcast_to(np.asarray(normals, dtype=float), (jac.shape[0], 3))
-    local = outline_offsets(diameter, azimuths)
+    rings = profile_rings(diameter)  # (M, 2) r, z
     basis = plane_basis(normals)  # (N, 3, 3) rows e1 e2 n
-    pts3 = np.einsum("mk,nkj->nmj", local, basis)  # (N, M, 3) field offsets
-    pix = np.einsum("nij,nmj->nmi", jac, pts3)  # (N, M, 2)
-    return polygon_moments(_support_polygon(pix))
+    img = np.einsum("nij,nkj->nki", jac, basis)  # (N, 3, 2): J e1, J e2, J n
+    dirs = _directions(directions)  # (2, D)
+    da = img[:, 0, :] @ dirs  # (N, D)
+    db = img[:, 1, :] @ dirs
+    dn = img[:, 2, :] @ dirs
+    norm = np.sqrt(da * da + db * db) + 1e-300
+    support = rings[:, 0][None, :, None] * norm[:, None, :] + rings[:, 1][None, :, None] * dn[:, None, :]
+    j = np.argmax(support, axis=1)  # (N, D) ring reaching furthest in each direction
+    r = rings[j, 0]
+    z = rings[j, 1]
+    ca, sa = da / norm, db / norm
+    pts = (r * ca)[..., None] * img[:, None, 0, :] + (r * sa)[..., None] * img[:, None, 1, :] \
+        + z[..., None] * img[:, None, 2, :]
+    return polygon_moments(pts)
 
 
-_DIRECTIONS = np.stack([np.cos(np.linspace(0, 2 * np.pi, 72, endpoint=False)),
-                        np.sin(np.linspace(0, 2 * np.pi, 72, endpoint=False))])
+_DIRECTION_CACHE: dict[int, NDArray[np.float64]] = {}
 
 
-def _support_polygon(points: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Convex outline of point sets as their support points in 72 directions, shape (N, 72, 2)."""
-    proj = points @ _DIRECTIONS  # (N, M, 72)
-    idx = np.argmax(proj, axis=1)  # (N, 72)
-    return np.take_along_axis(points, idx[..., None], axis=1)
+def _directions(count: int) -> NDArray[np.float64]:
+    if count not in _DIRECTION_CACHE:
+        a = np.linspace(0, 2 * np.pi, count, endpoint=False)
+        _DIRECTION_CACHE[count] = np.stack([np.cos(a), np.sin(a)])
+    return _DIRECTION_CACHE[count]
 
 
 def polygon_moments(polygon: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -71,8 +71,8 @@ def line_angles(images: NDArray[np.uint8], origin: tuple[int, int], scale: float
 
     Parameters
     ----------
-    images : ndarray, shape (N, h, w, 3), uint8
-        Working crops (see :class:`trackkit.estimators.tracking.DiscObservations`).
+    images : ndarray, shape (N, h, w, 3) or (N, h, w), uint8
+        Working crops (colour or luma) (see :class:`trackkit.estimators.tracking.DiscObservations`).
     origin : (int, int)
         Full-resolution pixel of the crops' top-left corner.
     scale : float
@@ -105,7 +105,7 @@ def line_angles(images: NDArray[np.uint8], origin: tuple[int, int], scale: float
         h, w = images.shape[1:3]
         if not (np.all(np.isfinite(wx)) and wx.min() >= 0 and wy.min() >= 0 and wx.max() <= w - 1 and wy.max() <= h - 1):
             continue
-        gray = cv2.cvtColor(images[i], cv2.COLOR_BGR2GRAY).astype(np.float32)
+        gray = (images[i] if images[i].ndim == 2 else cv2.cvtColor(images[i], cv2.COLOR_BGR2GRAY)).astype(np.float32)
         vals = cv2.remap(gray, wx.astype(np.float32).reshape(1, -1), wy.astype(np.float32).reshape(1, -1),
                          cv2.INTER_LINEAR).reshape(rhos.size, thetas.size).mean(axis=0)
         z = np.sum(vals * np.exp(-2j * thetas))

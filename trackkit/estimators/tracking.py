@@ -49,8 +49,12 @@ class SearchResult:
         ``"ok"`` or why no track was found.
     all_pts : ndarray, shape (M,), s
         Timestamps of every frame of the video.
-    decode_seconds : float
-        Wall time of the pass.
+    truncated : str
+        Why the video ended early ("" if it did not).
+    stack : dict
+        When the search ran at full resolution: ``{"origin": (x0, y0), "frames": (M,) int,
+        "pts": (M,) s, "images": (M, h, w) uint8 luma}``, the decoded region of every frame, so
+        that the measure pass need not decode the video a second time; else empty.
     """
 
     frames: NDArray[np.int64]
@@ -60,6 +64,7 @@ class SearchResult:
     status: str
     all_pts: NDArray[np.float64]
     truncated: str = ""
+    stack: dict = field(default_factory=dict, repr=False)
 
 
 @dataclass(frozen=True)
@@ -81,7 +86,7 @@ class DiscObservations:
     scale : float
         Working scale of the measurement pass (1 = full resolution).
     crops : dict
-        ``{"origin": (x0, y0) full-res px, "scale": s, "images": (N, h, w, 3) uint8,
+        ``{"origin": (x0, y0) full-res px, "scale": s, "images": (N, h, w, 3) or (N, h, w) uint8 (luma when reused from the search pass),
         "background": (h, w, 3) uint8}``: the working stack, kept for the spin estimator and
         overlays.
     """
@@ -251,6 +256,10 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     if len(images) < 8:
         return _replace(empty, status=f"only {len(images)} frames decoded", truncated=truncated)
     stack = np.stack(images)
+    kept = {}
+    if q == 1:
+        kept = {"origin": (x0, y0), "frames": np.asarray(frames, np.int64), "pts": np.asarray(pts, float),
+                "images": stack}
     sample = stack[np.linspace(0, len(stack) - 1, min(len(stack), 31)).astype(int)]
     background = np.median(sample, axis=0).astype(np.float32)
     bg_level = float(np.median(background)) + 1e-3
@@ -261,9 +270,9 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     kernel3 = np.ones((3, 3), np.uint8)
     for img in stack:
         # exposure gain changes from frame to frame: compare with the background scaled to it
-        gain = float(np.median(img[::4, ::4])) / bg_level
+        gain = float(np.median(img[::8, ::8])) / bg_level
         diff = np.abs(img.astype(np.float32) - gain * background)
-        noise = 1.48 * float(np.median(diff[::4, ::4])) + 1.0
+        noise = 1.48 * float(np.median(diff[::8, ::8])) + 1.0
         mask = (diff > max(10.0, 4.0 * noise)).astype(np.uint8)
         mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel3)
         n, labels, stats, cent = cv2.connectedComponentsWithStats(mask, connectivity=8)
@@ -303,7 +312,7 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     idx = np.array([a for a, _ in best])
     cen = np.array([cands[a][b, :2] for a, b in best]) * q + (x0, y0) + (q - 1) / 2.0
     area = np.array([cands[a][b, 2] for a, b in best]) * q * q
-    return SearchResult(np.asarray(frames)[idx], np.asarray(pts)[idx], cen, area, "ok", all_pts, truncated)
+    return SearchResult(np.asarray(frames)[idx], np.asarray(pts)[idx], cen, area, "ok", all_pts, truncated, kept)
 
 
 def _replace(result, **changes):
@@ -363,15 +372,27 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after:
     y1 = int(min(h, np.ceil(pred[ok, 1].max() + margin)))
     sw, sh = max(1, int(round((x1 - x0) * scale))), max(1, int(round((y1 - y0) * scale)))
     images, frames, pts = [], [], []
-    reader = read_frames(path, start=float(want_pts[0]), stop=float(want_pts[-1]) + 0.5 * period, strict=False)
-    with reader:
-        for frame in reader:
-            crop = frame.image[y0:y1, x0:x1]
-            if scale < 1.0:
-                crop = cv2.resize(crop, (sw, sh), interpolation=cv2.INTER_AREA)
-            images.append(np.ascontiguousarray(crop))
-            frames.append(frame.index)
-            pts.append(frame.pts)
+    kept = search.stack
+    if kept and scale >= 1.0:
+        # the search decoded this region of every frame already (luma): no second decode
+        kx0, ky0 = kept["origin"]
+        kh, kw = kept["images"].shape[1:3]
+        x0, y0, x1, y1 = max(x0, kx0), max(y0, ky0), min(x1, kx0 + kw), min(y1, ky0 + kh)
+        sel = np.flatnonzero((kept["pts"] >= want_pts[0] - 1e-9) & (kept["pts"] < want_pts[-1] + 0.5 * period))
+        for i in sel:
+            images.append(np.ascontiguousarray(kept["images"][i, y0 - ky0:y1 - ky0, x0 - kx0:x1 - kx0]))
+            frames.append(int(kept["frames"][i]))
+            pts.append(float(kept["pts"][i]))
+    else:
+        reader = read_frames(path, start=float(want_pts[0]), stop=float(want_pts[-1]) + 0.5 * period, strict=False)
+        with reader:
+            for frame in reader:
+                crop = frame.image[y0:y1, x0:x1]
+                if scale < 1.0:
+                    crop = cv2.resize(crop, (sw, sh), interpolation=cv2.INTER_AREA)
+                images.append(np.ascontiguousarray(crop))
+                frames.append(frame.index)
+                pts.append(frame.pts)
     n = len(images)
     nan2 = np.full((n, 2), np.nan)
     if n < 4:
@@ -396,7 +417,9 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after:
     for i in range(n):
         img = stack[i].astype(np.float32)
         gain = float(np.median(stack[i][::3, ::3])) / bg_level
-        diff = np.abs(img - gain * background).max(axis=2)
+        diff = np.abs(img - gain * background)
+        if diff.ndim == 3:
+            diff = diff.max(axis=2)
         noise = 1.48 * float(np.median(diff[::2, ::2])) + 1.0
         thr = max(10.0, 4.0 * noise)
         mask = (diff > thr).astype(np.uint8)
