@@ -1,0 +1,142 @@
+"""Benchmark of the drone path tracker against rendered sessions' truth.
+
+Usage::
+
+    .venv/bin/python benchmarks/bench_drone.py SESSION [SESSION ...]     # synthetic sessions
+    .venv/bin/python benchmarks/bench_drone.py --render 2                   # render small ones first
+
+Per throw, the drone clip is mapped (:func:`trackkit.drone_path.clip_ground_map`, the drone's
+calibrated intrinsics when ``calibration/cameras.toml`` has them) and tracked twice: with the
+*true* heights for the parallax (the tracker and mapping alone) and with a *nominal* flight
+matched to the measured flight time (no release parameters). Errors: path RMS against the true
+path at the same time since release (each on its own release-time estimate), landing point,
+initial heading (yaw) and release time. Prints one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+import tempfile
+import time
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from trackkit.drone_path import clip_ground_map, track_drone_path  # noqa: E402
+
+TARGETS = {"path_rms_m": 0.3, "landing_m": 0.5, "yaw_deg": 0.7}
+
+
+def _errors(path, truth: pd.DataFrame, true_yaw: float, true_release: float) -> dict:
+    if not path.ok or not len(path):
+        return {"status": path.status, "message": path.message}
+    valid = np.isfinite(path.xy[:, 0]) & np.isfinite(path.t)
+    tau = np.clip(path.t[valid], 0.0, float(truth["t"].iloc[-1]))
+    tx, ty = np.interp(tau, truth["t"], truth["x"]), np.interp(tau, truth["t"], truth["y"])
+    distance = np.hypot(path.xy[valid, 0] - tx, path.xy[valid, 1] - ty)
+    landing = truth[["x", "y"]].to_numpy()[-1]
+    return {
+        "path_rms_m": float(np.sqrt(np.mean(distance**2))),
+        "path_max_m": float(distance.max()),
+        "landing_m": float(np.hypot(*(path.landing_point - landing))),
+        "yaw_deg": float((math.degrees(path.heading) - true_yaw + 180) % 360 - 180),
+        "release_time_ms": 1000.0 * (path.release_time - true_release),
+        "found_fraction": float(path.found.mean()),
+        "landed": bool(path.landed),
+        "status": path.status,
+    }
+
+
+def bench_session(folder: Path) -> dict:
+    from calibration.files import load_cameras
+    from calibration.session import load_calibration_config
+    from trackkit.pipeline import _nominal_heights
+    from trackkit.session import load_session
+
+    session = load_session(folder)
+    gcps = load_calibration_config(folder).ground_control
+    cameras_toml = folder / "calibration" / "cameras.toml"
+    drone_camera = None
+    if cameras_toml.is_file():
+        drone_camera = next((c for c in load_cameras(cameras_toml).values() if c.role == "drone"), None)
+    entry = session.camera_for_role("drone")
+    results = {}
+    for throw in session.throws:
+        video = throw.videos.get("drone")
+        if video is None or throw.truth is None:
+            continue
+        truth = pd.read_csv(throw.truth / "path.csv")
+        release = tomllib.loads((throw.truth / "throw.toml").read_text())["release"]
+        true_release = tomllib.loads((throw.truth / "release_times.toml").read_text())["drone"]["release_time"]
+        started = time.perf_counter()
+        ground = clip_ground_map(video, gcps, camera=drone_camera, height=entry.height if entry else 100.0,
+                                 min_inliers=15)
+        map_seconds = time.perf_counter() - started
+        if not ground.ok:
+            results[throw.id] = {"status": "no ground map", "message": ground.reason}
+            continue
+        started = time.perf_counter()
+        path = track_drone_path(video, ground.ground_map)
+        track_seconds = time.perf_counter() - started
+        true_heights = path.with_height(ground.ground_map, (truth["t"].to_numpy(), truth["z"].to_numpy()))
+        nominal = path
+        for _ in range(2):
+            heights = _nominal_heights(nominal, throw, session, throw.load_disc(), throw.wind)
+            if heights is None:
+                break
+            nominal = nominal.with_height(ground.ground_map, heights)
+        results[f"{folder.name}/{throw.id}"] = {
+            "map_s": map_seconds, "track_s": track_seconds,
+            "true_heights": _errors(true_heights, truth, release["yaw_deg"], true_release),
+            "nominal_heights": _errors(nominal, truth, release["yaw_deg"], true_release),
+        }
+    return results
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("sessions", nargs="*", help="synthetic session folders")
+    parser.add_argument("--render", type=int, default=0, help="render this many 1-throw sessions first")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    folders = [Path(s) for s in args.sessions]
+    if args.render:
+        from trackkit.synthetic import write_session
+        from trackkit.synthetic.presets import get_preset
+
+        preset = replace(get_preset("tiny"), name="drone-bench", drone=get_preset("sample").drone)
+        work = Path(tempfile.mkdtemp(prefix="bench_drone_"))
+        for seed in range(args.render):
+            folder = work / f"seed{seed}"
+            write_session(folder, seed=100 + seed, throws=1, preset=preset)
+            folders.append(folder)
+    throws = {}
+    for folder in folders:
+        throws.update(bench_session(folder))
+    summary = {}
+    for mode in ("true_heights", "nominal_heights"):
+        rows = [v[mode] for v in throws.values() if mode in v and "path_rms_m" in v[mode]]
+        if rows:
+            summary[mode] = {
+                "throws": len(rows),
+                "path_rms_m_mean": float(np.mean([r["path_rms_m"] for r in rows])),
+                "landing_m_mean": float(np.mean([r["landing_m"] for r in rows])),
+                "yaw_deg_abs_mean": float(np.mean([abs(r["yaw_deg"]) for r in rows])),
+                "within_targets": {k: int(sum(abs(r[k]) <= v for r in rows)) for k, v in TARGETS.items()},
+            }
+    print(json.dumps({"benchmark": "drone path", "targets": TARGETS, "summary": summary, "throws": throws},
+                     indent=1, default=lambda x: round(x, 4) if isinstance(x, float) else str(x)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
