@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 import simcore
 from trackkit.columns import MESSAGE, RELEASE_PARAMETERS, STATUS, THROW, uncertainty_column
 from trackkit.estimators.attitude import AttitudeData, fit_attitude
-from trackkit.estimators.geometry import roll_nose_from_normal
+from trackkit.estimators.geometry import plane_basis, roll_nose_from_normal
 from trackkit.estimators.motion import CameraTrackData, apparent_major, fit_motion
 from trackkit.estimators.spin import fit_spin, line_angles
 from trackkit.estimators.tracking import DiscObservations, measure_disc, search_flight
@@ -121,8 +121,11 @@ class CameraTrack:
     status : str
         ``"ok"`` or the reason this camera gave nothing.
     overlays : dict
-        Pixel geometry for review: ``"velocity_line"`` (2, 2) px, ``"roll_line"`` (2, 2) px,
-        ``"plate_line"`` dict frame -> (2, 2) px, ``"model_centre"`` (N, 2) px.
+        Pixel geometry for review (``trackkit.review.CameraReview`` fields): ``"velocity_line"``
+        (2, 2) px (5 cm of the fitted velocity from the release point), ``"roll_line"`` (2, 2) px
+        (the rim's diameter across the flight at release: its tilt seen from behind is the roll),
+        ground camera ``"plate_line"`` (N, 2, 2) px per frame (the measured bottom-plate line,
+        NaN where not measured), ``"model_centre"`` (N, 2) px.
     """
 
     camera: str
@@ -286,8 +289,9 @@ def _rescan_clock(track: CameraTrackData, motion) -> CameraTrackData | None:
 
     Scans the release video time over the 0.5 s before the camera's first detection with the
     other cameras' motion held fixed (a camera whose view of the release is hidden starts its
-    track late, so its prior is wrong); returns the track with the best offset as a tight prior,
-    or None when no offset makes its residuals consistent.
+    track late, so its prior is wrong); returns the track with the best offset as a tight prior
+    (None if no offset projects). Whether the camera is then consistent is decided by the joint
+    refit.
     """
     taus = track.pts[0] - np.arange(0.0, 0.5, 5e-4)
     t = track.pts[None, :] - taus[:, None]  # (T, N)
@@ -298,7 +302,7 @@ def _rescan_clock(track: CameraTrackData, motion) -> CameraTrackData | None:
         score = np.sqrt(np.mean(np.sum(res ** 2, axis=2) / 2, axis=1))
     score = np.where(np.isfinite(score), score, np.inf)
     k = int(np.argmin(score))
-    if not score[k] <= MAX_NORMALIZED_RMS:
+    if not math.isfinite(score[k]):
         return None
     return dataclasses.replace(track, tau0=float(taus[k]), tau_sigma=1e-3)
 
@@ -488,6 +492,7 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
 
     # ------------------------------------------------------------------ spin
     spin_direction = 0
+    plate = None  # (frames of the ground observations, line angle in the plane basis)
     if "ground" in windows and attitude is not None and attitude.ok:
         obs = observations["ground"]
         sel = windows["ground"]
@@ -511,6 +516,7 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
             params["spin_frames_per_rev"] = _measured("spin_frames_per_rev", fpr,
                                                       fpr * spin.rate_sigma / spin.rate, prov)
             spin_direction = spin.direction
+            plate = (obs.frames[sel], angle)
         else:
             for name in ("spin_radps", "spin_frames_per_rev"):
                 params[name] = _missing(name, spin.message)
@@ -540,6 +546,20 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
             pos = motion.p0 + motion.v0 * t[:, None] + 0.5 * motion.a * t[:, None] ** 2
             overlays["model_centre"] = cameras[role].project(pos)
             overlays["velocity_line"] = cameras[role].project(np.stack([motion.p0, motion.p0 + 0.05 * motion.v0]))
+            if attitude is not None and attitude.ok:
+                # the rim plane's line across the flight (its tilt seen from behind is the roll)
+                across = np.cross(attitude.normal, motion.v0)
+                across *= diameter / 2 / max(float(np.linalg.norm(across)), 1e-12)
+                overlays["roll_line"] = cameras[role].project(np.stack([motion.p0 - across, motion.p0 + across]))
+                if role == "ground" and plate is not None:
+                    basis = plane_basis(attitude.normal)
+                    lines = np.full((obs.frames.size, 2, 2), np.nan)
+                    index = {int(f): i for i, f in enumerate(obs.frames)}
+                    for f, ang, p in zip(plate[0], plate[1], pos[np.isin(obs.frames, plate[0])]):
+                        if math.isfinite(ang):
+                            d = 0.8 * diameter / 2 * (math.cos(ang) * basis[0] + math.sin(ang) * basis[1])
+                            lines[index[int(f)]] = cameras[role].project(np.stack([p - d, p + d]))
+                    overlays["plate_line"] = lines
         clean = np.zeros(obs.found.size, bool)
         clean[windows.get(role, np.zeros(0, int))] = True
         tracks_out[role] = CameraTrack(role, video, obs.frames, obs.pts, obs.centre, axes, ang, clean, tau, frame,

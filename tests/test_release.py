@@ -1,0 +1,169 @@
+"""trackkit.release: quality gates (nothing silently wrong) and bad inputs (clear reasons naming the file).
+
+The gate tests run on synthetic detections (no video); the bad-input tests on copies of the
+committed sample session's throw 02 with one camera's video removed, emptied, overwritten with
+garbage, cut short or given backwards timestamps, or its calibration left out.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+
+import av
+import numpy as np
+import pytest
+
+from calibration.files import load_cameras
+from trackkit.estimators.motion import GRAVITY, CameraTrackData
+from trackkit.release import (MAX_NORMALIZED_RMS, PLAUSIBLE, _gated_motion, _implausible_motion,
+                              measure_release)
+
+from test_estimators import _rig, _synthetic_tracks
+
+SESSION = Path(__file__).resolve().parents[1] / "sample_videos" / "session01"
+THROW = SESSION / "throws" / "02"
+
+
+def _truth_motion(rng):
+    speed, pitch, yaw = 22.0, math.radians(8.0), math.radians(-10.0)
+    v0 = speed * np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
+    p0 = np.array([0.0, 0.05, 1.45])
+    taus = {"back": 0.55, "side": 0.62, "ground": 0.48}
+    return speed, p0, v0, taus
+
+
+def test_a_camera_tracking_a_wrong_blob_is_left_out_with_a_reason():
+    rng = np.random.default_rng(11)
+    speed, p0, v0, taus = _truth_motion(rng)
+    tracks = _synthetic_tracks(_rig(), p0, v0, GRAVITY + [-4.0, 0, 5.0], taus, rng)
+    # the back camera followed something else: a slow blob drifting across the image
+    back = tracks[0]
+    n = len(back.pts)
+    wrong = back.centre[0] + np.column_stack([np.linspace(0, 40, n), np.linspace(0, -15, n)])
+    tracks[0] = CameraTrackData(back.camera, back.pts, wrong, back.sigma, back.major, back.tau0, back.tau_sigma)
+    motion, dropped = _gated_motion(tracks, 1.5, 0.211)
+    assert motion.ok
+    assert set(dropped) == {"back"} and "inconsistent" in dropped["back"]
+    values, _ = motion.derived()
+    assert abs(values[0] - speed) < 0.2
+    assert all(motion.normalized_rms[n] < MAX_NORMALIZED_RMS for n in motion.used)
+
+
+def test_consistent_cameras_are_all_kept():
+    rng = np.random.default_rng(12)
+    _, p0, v0, taus = _truth_motion(rng)
+    motion, dropped = _gated_motion(_synthetic_tracks(_rig(), p0, v0, GRAVITY, taus, rng), 1.5, 0.211)
+    assert motion.ok and not dropped and set(motion.used) == {"back", "side", "ground"}
+
+
+def test_a_camera_whose_track_starts_late_is_readmitted_with_its_own_clock():
+    rng = np.random.default_rng(13)
+    _, p0, v0, taus = _truth_motion(rng)
+    tracks = _synthetic_tracks(_rig(), p0, v0, GRAVITY, taus, rng)
+    # the ground camera's prior says the release was 0.1 s later than it was (view hidden at first)
+    g = tracks[2]
+    tracks[2] = CameraTrackData(g.camera, g.pts, g.centre, g.sigma, g.major, g.tau0 + 0.1, g.tau_sigma)
+    motion, dropped = _gated_motion(tracks, 1.5, 0.211)
+    assert motion.ok and not dropped
+    assert abs(motion.tau["ground"] - taus["ground"]) < 1.0 / 240
+
+
+@pytest.mark.parametrize("speed, height, expect", [(24.0, 1.4, ""), (55.0, 1.4, "speed_mps"),
+                                                   (24.0, 4.0, "release point")])
+def test_physically_implausible_motion_is_a_reason(speed, height, expect):
+    class Fit:
+        p0 = np.array([0.0, 0.1, height])
+    values = np.array([speed, math.radians(10.0), 0.0])
+    reason = _implausible_motion(Fit, values)
+    assert (expect in reason) if expect else reason == ""
+    assert PLAUSIBLE["speed_mps"] == (5.0, 40.0)
+
+
+# ----------------------------------------------------------------------------- bad inputs
+def _remux_with_backwards_timestamps(src: Path, dst: Path) -> None:
+    with av.open(str(src)) as inp, av.open(str(dst), "w") as out:
+        stream = inp.streams.video[0]
+        out_stream = out.add_stream_from_template(stream)
+        packets = [p for p in inp.demux(stream) if p.size]
+        step = int(np.median(np.diff(np.sort([p.pts for p in packets]))))
+        # one frame (its decode time allowing) shown with the timestamp of the frame two before
+        victim = next(i for i in range(40, len(packets)) if packets[i].pts - 2 * step >= packets[i].dts)
+        for i, packet in enumerate(packets):
+            if i == victim:
+                packet.pts -= 2 * step
+            packet.stream = out_stream
+            out.mux(packet)
+
+
+@pytest.fixture(scope="module")
+def broken_throws(tmp_path_factory):
+    if not (THROW / "side.mp4").is_file():
+        pytest.skip("sample session not present")
+    root = tmp_path_factory.mktemp("broken")
+    cameras = load_cameras(SESSION / "truth" / "cameras.toml")
+    # A: back video missing, side video garbage, ground fine
+    a = root / "a"
+    a.mkdir()
+    shutil.copy(THROW / "ground.mp4", a / "ground.mp4")
+    rng = np.random.default_rng(0)
+    (a / "side.mp4").write_bytes(rng.integers(0, 256, 50_000, dtype=np.uint8).tobytes())
+    # B: side without calibration, back cut short, ground with a zero-byte file
+    b = root / "b"
+    b.mkdir()
+    shutil.copy(THROW / "side.mp4", b / "side.mp4")
+    data = (THROW / "back.mp4").read_bytes()
+    (b / "back.mp4").write_bytes(data[: len(data) // 3])
+    (b / "ground.mp4").write_bytes(b"")
+    # C: backwards timestamps in the ground camera, the others fine
+    c = root / "c"
+    c.mkdir()
+    shutil.copy(THROW / "side.mp4", c / "side.mp4")
+    shutil.copy(THROW / "back.mp4", c / "back.mp4")
+    _remux_with_backwards_timestamps(THROW / "ground.mp4", c / "ground.mp4")
+    no_side = {k: v for k, v in cameras.items() if k != "side"}
+    return {"a": measure_release(a, cameras), "b": measure_release(b, no_side),
+            "c": measure_release(c, cameras), "dirs": {"a": a, "b": b, "c": c}}
+
+
+def test_missing_and_garbage_videos_name_the_file_and_spare_the_others(broken_throws):
+    m = broken_throws["a"]
+    a = broken_throws["dirs"]["a"]
+    assert str(a / "back.mp4") in m.cameras["back"].status and "does not exist" in m.cameras["back"].status
+    assert str(a / "side.mp4") in m.cameras["side"].status
+    assert m.cameras["ground"].status == "ok"
+    # the ground camera alone still measures the spin; nothing raises, every gap has a reason
+    for p in m.parameters.values():
+        assert p.ok or p.reason
+    assert m.parameters["spin_radps"].ok
+
+
+def test_uncalibrated_truncated_and_empty_videos(broken_throws):
+    m = broken_throws["b"]
+    b = broken_throws["dirs"]["b"]
+    assert "no calibration" in m.cameras["side"].status and str(b / "side.mp4") in m.cameras["side"].status
+    assert str(b / "ground.mp4") in m.cameras["ground"].status
+    back = m.cameras["back"].status
+    assert back == "ok" or str(b / "back.mp4") in back
+    for p in m.parameters.values():
+        assert p.ok or p.reason
+    assert not m.parameters["spin_radps"].ok and "ground" in m.parameters["spin_radps"].reason
+
+
+def test_backwards_timestamps_name_the_file(broken_throws):
+    m = broken_throws["c"]
+    c = broken_throws["dirs"]["c"]
+    status = m.cameras["ground"].status
+    assert str(c / "ground.mp4") in status and "timestamp" in status
+    assert m.cameras["side"].status == "ok"
+    assert m.parameters["speed_mps"].ok and abs(m.parameters["speed_mps"].value - 17.66) < 1.0
+
+
+def test_overlays_for_the_review(broken_throws):
+    m = broken_throws["c"]
+    side = m.cameras["side"]
+    assert np.asarray(side.overlays["velocity_line"]).shape == (2, 2)
+    back = m.cameras["back"]
+    if back.status == "ok" and m.parameters["roll_deg"].ok:
+        assert np.asarray(back.overlays["roll_line"]).shape == (2, 2)
