@@ -37,10 +37,13 @@ TARGETS = {"speed_mps": (0.2, 0.6), "pitch_deg": (0.7, 2.0), "nose_deg": (0.7, 2
            "yaw_deg": (0.7, 2.0), "spin_radps": (1.0, 2.0)}
 
 
-def _session(cache: Path, name: str, **kwargs) -> Path:
+def _session(cache: Path, name: str, render: bool = True, **kwargs) -> Path | None:
     from trackkit.synthetic.session import write_session
     folder = cache / name
     if not (folder / "truth.csv").is_file():
+        if not render:
+            logging.warning("session %s not rendered yet: skipped (--no-render)", folder)
+            return None
         folder.mkdir(parents=True, exist_ok=True)
         write_session(folder, overwrite=True, **kwargs)
     return folder
@@ -119,29 +122,68 @@ def _summary(rows: list[dict]) -> dict:
     return out
 
 
+TRAINING = [dict(seed=501), dict(seed=502), dict(seed=503, handedness="left", style="forehand"),
+            dict(seed=504, handedness="right", style="forehand")]
+
+
+def _calibrate(cache: Path, count: int, render: bool) -> dict:
+    """Coverage factor per parameter from training renders (seeds 501..504, 4 throws each)."""
+    from trackkit.release import COVERAGE_FACTORS
+    rows = []
+    for spec in TRAINING[: math.ceil(count / 4)]:
+        spec = dict(spec)
+        hand, style = spec.pop("handedness", "right"), spec.pop("style", "backhand")
+        folder = _session(cache, f"train_{spec['seed']}", render, throws=4, preset="sample",
+                          handedness=hand, style=style, **spec)
+        if folder is not None:
+            rows += _measure_session(folder, hand, style, timing=False)
+    out = {"throws": len(rows)}
+    for name in RELEASE_PARAMETERS:
+        err = np.array([r[name] for r in rows], float)
+        # the fitted 1-sigma: the reported uncertainty without the current factor
+        sigma = np.array([r[uncertainty_column(name)] for r in rows], float) / COVERAGE_FACTORS[name]
+        ok = np.isfinite(err) & np.isfinite(sigma) & (sigma > 0)
+        z = np.abs(err[ok]) / sigma[ok]
+        out[name] = {"measured": int(ok.sum()),
+                     "factor_p90": round(float(np.percentile(z, 90)), 3) if ok.any() else None,
+                     "z": [round(float(v), 2) for v in np.sort(z)]}
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sample", type=int, default=20, help="throws of the sample preset")
     parser.add_argument("--full", type=int, default=5, help="throws at 2704x1520")
     parser.add_argument("--other", type=int, default=6, help="left-handed/forehand/other-disc throws")
-    parser.add_argument("--cache", type=Path, default=Path("/tmp/trackkit_bench_release"))
+    parser.add_argument("--cache", type=Path, default=Path("/tmp/bench_sessions"))
+    parser.add_argument("--no-render", action="store_true", help="use only sessions already rendered")
+    parser.add_argument("--calibrate", type=int, default=0,
+                        help="instead: measure this many training throws (seeds 501.., never benchmarked) "
+                             "and print the coverage factor each parameter needs (90th percentile of "
+                             "|error| / fitted 1-sigma)")
     parser.add_argument("-v", "--verbose", action="store_true")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
     args.cache.mkdir(parents=True, exist_ok=True)
+    render = not args.no_render
+    if args.calibrate:
+        print(json.dumps(_calibrate(args.cache, args.calibrate, render), indent=1))
+        return
     report = {}
     groups = {}
     # sample preset: sessions of 4 throws, seeds 101.. (tests use other seeds)
     rows = []
     for k in range(math.ceil(args.sample / 4)):
         n = min(4, args.sample - 4 * k)
-        folder = _session(args.cache, f"sample_{101 + k}", seed=101 + k, throws=n, preset="sample")
-        rows += _measure_session(folder, "right", "backhand", timing=False)
+        folder = _session(args.cache, f"sample_{101 + k}", render, seed=101 + k, throws=n, preset="sample")
+        if folder is not None:
+            rows += _measure_session(folder, "right", "backhand", timing=True)
     groups["sample"] = rows
     rows = []
     for k in range(args.full):
-        folder = _session(args.cache, f"full_{201 + k}", seed=201 + k, throws=1, preset="full")
-        rows += _measure_session(folder, "right", "backhand", timing=True)
+        folder = _session(args.cache, f"full_{201 + k}", render, seed=201 + k, throws=1, preset="full")
+        if folder is not None:
+            rows += _measure_session(folder, "right", "backhand", timing=True)
     groups["full"] = rows
     rows = []
     variants = [("left", "backhand", "cd1", "blue"), ("right", "forehand", "fd2", "pink"),
@@ -149,9 +191,10 @@ def main() -> None:
                 ("right", "forehand", "cd1", "green"), ("left", "backhand", "fd2", "purple")]
     for k in range(args.other):
         hand, style, disc, colour = variants[k % len(variants)]
-        folder = _session(args.cache, f"other_{301 + k}", seed=301 + k, throws=1, preset="sample",
+        folder = _session(args.cache, f"other_{301 + k}", render, seed=301 + k, throws=1, preset="sample",
                           handedness=hand, style=style, disc=disc, color=colour)
-        rows += _measure_session(folder, hand, style, timing=False)
+        if folder is not None:
+            rows += _measure_session(folder, hand, style, timing=False)
     groups["other"] = rows
     for name, rows in groups.items():
         if rows:

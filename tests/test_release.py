@@ -43,8 +43,8 @@ def test_a_camera_tracking_a_wrong_blob_is_left_out_with_a_reason():
     n = len(back.pts)
     wrong = back.centre[0] + np.column_stack([np.linspace(0, 40, n), np.linspace(0, -15, n)])
     tracks[0] = CameraTrackData(back.camera, back.pts, wrong, back.sigma, back.major, back.tau0, back.tau_sigma)
-    motion, dropped = _gated_motion(tracks, 1.5, 0.211)
-    assert motion.ok
+    motion, dropped, readmitted = _gated_motion(tracks, 1.5, 0.211)
+    assert motion.ok and not readmitted
     assert set(dropped) == {"back"} and "inconsistent" in dropped["back"]
     values, _ = motion.derived()
     assert abs(values[0] - speed) < 0.2
@@ -54,8 +54,8 @@ def test_a_camera_tracking_a_wrong_blob_is_left_out_with_a_reason():
 def test_consistent_cameras_are_all_kept():
     rng = np.random.default_rng(12)
     _, p0, v0, taus = _truth_motion(rng)
-    motion, dropped = _gated_motion(_synthetic_tracks(_rig(), p0, v0, GRAVITY, taus, rng), 1.5, 0.211)
-    assert motion.ok and not dropped and set(motion.used) == {"back", "side", "ground"}
+    motion, dropped, readmitted = _gated_motion(_synthetic_tracks(_rig(), p0, v0, GRAVITY, taus, rng), 1.5, 0.211)
+    assert motion.ok and not dropped and not readmitted and set(motion.used) == {"back", "side", "ground"}
 
 
 def test_a_camera_whose_track_starts_late_is_readmitted_with_its_own_clock():
@@ -65,8 +65,9 @@ def test_a_camera_whose_track_starts_late_is_readmitted_with_its_own_clock():
     # the ground camera's prior says the release was 0.1 s later than it was (view hidden at first)
     g = tracks[2]
     tracks[2] = CameraTrackData(g.camera, g.pts, g.centre, g.sigma, g.major, g.tau0 + 0.1, g.tau_sigma)
-    motion, dropped = _gated_motion(tracks, 1.5, 0.211)
-    assert motion.ok and not dropped
+    motion, dropped, readmitted = _gated_motion(tracks, 1.5, 0.211)
+    assert motion.ok and not dropped and readmitted == ["ground"]
+    assert set(motion.used) == {"back", "side"}  # its late stretch does not steer the motion
     assert abs(motion.tau["ground"] - taus["ground"]) < 1.0 / 240
 
 
@@ -157,7 +158,9 @@ def test_backwards_timestamps_name_the_file(broken_throws):
     status = m.cameras["ground"].status
     assert str(c / "ground.mp4") in status and "timestamp" in status
     assert m.cameras["side"].status == "ok"
-    assert m.parameters["speed_mps"].ok and abs(m.parameters["speed_mps"].value - 17.66) < 1.0
+    speed = m.parameters["speed_mps"]
+    # one camera fewer: a wider but honest uncertainty (truth 17.664 m/s)
+    assert speed.ok and abs(speed.value - 17.664) <= speed.uncertainty
 
 
 def test_overlays_for_the_review(broken_throws):

@@ -312,33 +312,49 @@ def _gated_motion(tracks: list, release_height: float, diameter: float):
 
     A camera whose residuals or clock offset disagree with the others (wrong blob, late track)
     is left out and the rest refitted; it comes back with a rescanned clock offset if that makes
-    it consistent. Returns (MotionFit or None, {camera name: reason left out}).
+    it consistent (then for the attitude only, with that clock offset in ``MotionFit.tau``).
+    Returns (MotionFit or None, {camera name: reason left out}, [cameras re-admitted]).
     """
     dropped: dict[str, str] = {}
+    readmitted: list[str] = []
     tracks = list(tracks)
     if not tracks:
-        return None, dropped
+        return None, dropped, readmitted
     motion = fit_motion(tracks, release_height=release_height, diameter=diameter)
     while motion.ok and len(tracks) > 1:
         bad = _camera_badness(motion)
-        worst = max(bad, key=bad.get)
-        if bad[worst] <= 1.0:
+        failing = [n for n in bad if bad[n] > 1.0]
+        if not failing:
             break
+        # which camera to leave out: the one whose removal leaves the others consistent; among
+        # equals the least informative about the motion (back, then ground, then side)
+        options = []
+        for name in failing:
+            rest = [tr for tr in tracks if tr.camera.name != name]
+            fit = fit_motion(rest, release_height=release_height, diameter=diameter)
+            worst_rest = max(_camera_badness(fit).values()) if fit.ok else math.inf
+            role = next(getattr(tr.camera, "role", "") for tr in tracks if tr.camera.name == name)
+            rank = {"back": 0, "ground": 1, "side": 2}.get(role, 3)
+            options.append((max(worst_rest, 1.0), rank, -bad[name], name, fit))
+        options.sort(key=lambda o: o[:3])
+        _, _, _, worst, base = options[0]
         track = next(tr for tr in tracks if tr.camera.name == worst)
         why = (f"inconsistent with the other cameras (residuals {motion.normalized_rms[worst]:.1f}x the "
                f"expected noise, clock shift {motion.tau_shift[worst]:+.1f} sigma)")
         rest = [tr for tr in tracks if tr is not track]
-        base = fit_motion(rest, release_height=release_height, diameter=diameter)
         if not base.ok:
             break
         retry = _rescan_clock(track, base)
-        if retry is not None and worst not in dropped:
+        if retry is not None:
             again = fit_motion(rest + [retry], release_height=release_height, diameter=diameter)
             if again.ok and _camera_badness(again)[worst] <= 1.0:
-                tracks = rest + [retry]
-                motion = again
-                dropped[worst] = ""  # re-admitted with its own clock; do not retry again
-                continue
+                # consistent with its own clock: its silhouettes serve the attitude, but the
+                # motion stays that of the others (its late stretch would lean on extrapolation)
+                tau = dict(base.tau)
+                tau[worst] = again.tau[worst]
+                motion = dataclasses.replace(base, tau=tau)
+                readmitted.append(worst)
+                break
         tracks = rest
         motion = base
         dropped[worst] = why
@@ -349,7 +365,7 @@ def _gated_motion(tracks: list, release_height: float, diameter: float):
             motion = dataclasses.replace(motion, ok=False, message=(
                 f"motion fit poor: {name} residuals {motion.normalized_rms[name]:.1f}x the expected "
                 "noise (a wrong track?)"))
-    return motion, {n: w for n, w in dropped.items() if w}
+    return motion, dropped, readmitted
 
 
 def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, handedness: str = "right",
@@ -419,12 +435,14 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
                                       4 * period))
     params: dict[str, Measured] = {}
     role_of = {cameras[r].name: r for r in observations}
-    motion, dropped = _gated_motion(tracks, release_height, diameter)
+    motion, dropped, readmitted = _gated_motion(tracks, release_height, diameter)
     for name, why in dropped.items():
         role = role_of[name]
         statuses[role] = f"{why} ({paths[role]})"
         windows.pop(role, None)
     tracks = [tr for tr in tracks if tr.camera.name not in dropped]
+    if readmitted:
+        log.info("throw %s: %s used for the attitude with a rescanned clock", throw, ", ".join(readmitted))
     release_position = np.full(3, np.nan)
     values = cov = None
     if motion is not None and motion.ok:
@@ -439,6 +457,8 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
     else:
         used = ", ".join(f"{n} {motion.used[n]} frames (rms {motion.rms[n]:.2f} px)" for n in motion.used)
         prov = f"joint 3D motion fit over {used}"
+        if readmitted:
+            prov += f"; {', '.join(readmitted)}: late track, clock rescanned, attitude only"
         if len(motion.used) > 1:
             prov += "; cameras combined"
         if dropped:
