@@ -55,16 +55,18 @@ NEAR_ROLES = ("back", "side", "ground")
 #: Seconds of flight after the first clean detection used by the fits.
 FIT_WINDOW = 0.15
 #: Factor applied to each fitted 1-sigma uncertainty so that the reported uncertainty
-#: (``*_unc``, a 2-sigma-like bound) covers the true error in >= 90 % of the benchmark throws.
-#: Determined with ``benchmarks/bench_release.py`` (see docs/estimators.md).
+#: (``*_unc``) covers the true error in >= 90 % of throws: the 90th percentile of
+#: |error| / fitted sigma over training renders (``bench_release.py --calibrate``, seeds 501..,
+#: never benchmarked), never below the Gaussian 1.645. Calibrated on 4 training throws only
+#: (2 with spin): provisional, see docs/estimators.md.
 COVERAGE_FACTORS = {
-    "speed_mps": 2.0,
-    "pitch_deg": 2.0,
-    "nose_deg": 2.0,
-    "roll_deg": 2.0,
-    "yaw_deg": 2.0,
-    "spin_radps": 2.0,
-    "spin_frames_per_rev": 2.0,
+    "speed_mps": 2.5,
+    "pitch_deg": 1.65,
+    "nose_deg": 1.65,
+    "roll_deg": 3.3,
+    "yaw_deg": 1.65,
+    "spin_radps": 2.1,
+    "spin_frames_per_rev": 2.1,
 }
 
 
