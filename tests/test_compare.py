@@ -1,7 +1,6 @@
 """Measured against simulated paths: lengths, lateral error, RMS deviation, heading."""
 
 import csv
-import os
 from pathlib import Path
 
 import numpy as np
@@ -12,14 +11,6 @@ from hypothesis import strategies as st
 from simcore.compare import PathComparison, compare_paths, heading, path_length
 
 
-def reference_dir() -> Path | None:
-    candidates = [Path(__file__).resolve().parents[2] / "shared" / "reference"]
-    if os.environ.get("TRACKKIT_REFERENCE"):
-        candidates.append(Path(os.environ["TRACKKIT_REFERENCE"]))
-    return next((c for c in candidates if c.is_dir()), None)
-
-
-REFERENCE = reference_dir()
 
 
 def curved_path(t, scale=1.0):
@@ -213,13 +204,12 @@ def test_heading_refuses_degenerate_input():
         heading(np.ones((4, 2)), t)
 
 
-@pytest.mark.skipif(REFERENCE is None, reason="reference data not found (../shared/reference or $TRACKKIT_REFERENCE)")
-def test_heading_of_the_study_throws_matches_the_hand_measured_yaw():
+def test_heading_of_the_study_throws_matches_the_hand_measured_yaw(reference):
     from trackkit.tracker_io import read_tracker
 
-    with open(REFERENCE / "throws" / "release_parameters.csv", newline="") as handle:
+    with open(reference / "throws" / "release_parameters.csv", newline="") as handle:
         throws = list(csv.DictReader(handle))
     for throw in throws:
-        track = read_tracker(REFERENCE / "throws" / throw["path_file"])
+        track = read_tracker(reference / "throws" / throw["path_file"])
         measured_yaw = np.degrees(heading(track.xy, track.t, window=0.3))
         assert measured_yaw == pytest.approx(float(throw["yaw_deg"]), abs=2.0)

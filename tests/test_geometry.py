@@ -1,6 +1,5 @@
 """Disc geometry and inertia: reference meshes, exact solids of revolution, the parametric profile."""
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -21,17 +20,6 @@ from simcore.geometry import (
 )
 
 
-def reference_dir() -> Path | None:
-    candidates = [Path(__file__).resolve().parents[2] / "shared" / "reference"]
-    if os.environ.get("TRACKKIT_REFERENCE"):
-        candidates.append(Path(os.environ["TRACKKIT_REFERENCE"]))
-    return next((c for c in candidates if c.is_dir()), None)
-
-
-REFERENCE = reference_dir()
-needs_reference = pytest.mark.skipif(
-    REFERENCE is None, reason="reference data not found (../shared/reference or $TRACKKIT_REFERENCE)"
-)
 
 
 def annulus(inner, outer, z0, z1):
@@ -55,9 +43,8 @@ def polygon_prism_inertia(inner, outer, height, sections):
 # ------------------------------------------------------------------ reference meshes
 
 
-@needs_reference
-def test_dd2_mesh_matches_the_published_inertia():
-    inertia = inertia_from_mesh(REFERENCE / "discs" / "dd2.stl", mass=0.175)
+def test_dd2_mesh_matches_the_published_inertia(reference):
+    inertia = inertia_from_mesh(reference / "discs" / "dd2.stl", mass=0.175)
     assert inertia.J_xy == pytest.approx(3.755e-3, rel=5e-3)
     assert inertia.J_z == pytest.approx(7.465e-3, rel=5e-3)
     assert inertia.diameter == pytest.approx(0.211, abs=1e-3)
@@ -67,9 +54,8 @@ def test_dd2_mesh_matches_the_published_inertia():
     assert abs(inertia.axis[2]) == pytest.approx(1.0, abs=1e-6)
 
 
-@needs_reference
-def test_inward_normals_are_oriented_without_touching_the_input():
-    mesh = trimesh.load_mesh(REFERENCE / "discs" / "cd1.stl")
+def test_inward_normals_are_oriented_without_touching_the_input(reference):
+    mesh = trimesh.load_mesh(reference / "discs" / "cd1.stl")
     assert mesh.volume < 0  # the reference files are wound inward
     inertia = inertia_from_mesh(mesh)
     assert mesh.volume < 0

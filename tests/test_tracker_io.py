@@ -1,6 +1,5 @@
 """Tracker text exports: the study's drone tracks, the format's quirks, round trips."""
 
-import os
 import tempfile
 from pathlib import Path
 
@@ -12,20 +11,8 @@ from hypothesis import strategies as st
 from trackkit.tracker_io import TrackerTrack, read_tracker, write_tracker
 
 
-def reference_dir() -> Path | None:
-    candidates = [Path(__file__).resolve().parents[2] / "shared" / "reference"]
-    if os.environ.get("TRACKKIT_REFERENCE"):
-        candidates.append(Path(os.environ["TRACKKIT_REFERENCE"]))
-    return next((c for c in candidates if c.is_dir()), None)
 
 
-REFERENCE = reference_dir()
-needs_reference = pytest.mark.skipif(
-    REFERENCE is None, reason="reference data not found (../shared/reference or $TRACKKIT_REFERENCE)"
-)
-
-
-@needs_reference
 @pytest.mark.parametrize(
     ("file", "rows", "first", "last"),
     [
@@ -33,8 +20,8 @@ needs_reference = pytest.mark.skipif(
         ("throw2.txt", 172, (0.233, 0.0, 0.0, 0.0), (5.933, 88.04, 18.07, 0.0)),
     ],
 )
-def test_reads_the_study_tracks(file, rows, first, last):
-    track = read_tracker(REFERENCE / "throws" / file)
+def test_reads_the_study_tracks(reference, file, rows, first, last):
+    track = read_tracker(reference / "throws" / file)
     assert track.name == "mass_A"
     assert len(track) == rows and list(track.extra) == ["v"]
     assert (track.t[0], track.x[0], track.y[0], track.extra["v"][0]) == pytest.approx(first)
