@@ -211,6 +211,17 @@ def parse_ground_control(path: Path, entries: Any) -> tuple[GroundControlPoint, 
     return tuple(points)
 
 
+def read_session_document(path: str | Path) -> dict[str, Any]:
+    """The parsed ``session.toml`` at ``path``; ``ValueError`` naming the file if missing or invalid."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: session file not found")
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML ({exc})") from exc
+
+
 def load_calibration_config(session_dir: str | Path) -> CalibrationConfig:
     """Read the calibration keys of ``SESSION/session.toml``.
 
@@ -221,12 +232,7 @@ def load_calibration_config(session_dir: str | Path) -> CalibrationConfig:
     """
     session_dir = Path(session_dir)
     path = session_dir / SESSION_FILE
-    if not path.is_file():
-        raise ValueError(f"{path}: session file not found")
-    try:
-        document = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML ({exc})") from exc
+    document = read_session_document(path)
     board = parse_board(path, document["board"]) if "board" in document else None
     cameras_table = document.get("cameras", {})
     if not isinstance(cameras_table, Mapping):

@@ -25,18 +25,17 @@ from __future__ import annotations
 import logging
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
+from calibration.session import SESSION_FILE, read_session_document
 from simcore import DEFAULT_MASS, DEFAULT_RELEASE_HEIGHT, Disc, Wind, load_disc
 
 logger = logging.getLogger(__name__)
 
 __all__ = ["CameraEntry", "Session", "Throw", "load_session", "select_throws", "SESSION_FILE", "TRACKER_FILE"]
 
-SESSION_FILE = "session.toml"
 TRACKER_FILE = "tracker.txt"
 ROLES = ("back", "side", "ground", "drone")
 
@@ -297,12 +296,7 @@ def load_session(folder: str | Path) -> Session:
     if not folder.is_dir():
         raise ValueError(f"{folder}: session folder not found")
     path = folder / SESSION_FILE
-    if not path.is_file():
-        raise ValueError(f"{path}: session file not found")
-    try:
-        document = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML ({exc})") from exc
+    document = read_session_document(path)
     session_table = _table(path, document, "session")
     thrower = _table(path, document, "thrower")
     disc_table = _table(path, document, "disc")
