@@ -230,6 +230,99 @@ def _features(kind: str, max_features: int) -> Any:
     raise ValueError(f"features: expected 'orb' or 'sift', got {kind!r}")
 
 
+class DroneFrameRegistrar:
+    """Registers drone frames to a reference frame one at a time (the loop of
+    :func:`register_drone_video`, for callers that decode the clip themselves).
+
+    The first image given to :meth:`add` is the reference (frame 0 of the clip); every later
+    image is matched against it directly (never chained), so frames may be skipped or come from
+    any stretch of the clip.
+
+    Parameters
+    ----------
+    camera, features, max_features, work_width, ransac_px, min_inliers
+        As in :func:`register_drone_video`.
+    label : str
+        Footage name used in error messages.
+    """
+
+    def __init__(self, *, camera: Camera | None = None, features: str = "orb", max_features: int = 5000,
+                 work_width: int = 1920, ransac_px: float = 2.0, min_inliers: int = 40, label: str = "footage") -> None:
+        self.camera = camera
+        self.detector = _features(features, max_features)
+        self.matcher = cv2.BFMatcher(cv2.NORM_HAMMING if features == "orb" else cv2.NORM_L2)
+        self.work_width = work_width
+        self.ransac_px = ransac_px
+        self.min_inliers = min_inliers
+        self.label = label
+        self.size = (0, 0)
+        self._scale = 1.0
+        self._ref_points: np.ndarray | None = None
+        self._ref_desc = None
+
+    @property
+    def has_reference(self) -> bool:
+        return self._ref_desc is not None
+
+    def _keypoints(self, image: np.ndarray) -> tuple[np.ndarray, Any]:
+        small = image if self._scale == 1.0 else cv2.resize(image, None, fx=self._scale, fy=self._scale,
+                                                             interpolation=cv2.INTER_AREA)
+        keypoints, desc = self.detector.detectAndCompute(small, None)
+        points = np.array([k.pt for k in keypoints], dtype=np.float64).reshape(-1, 2)
+        # keypoint (x, y) on the small image -> full-resolution pixel centre convention
+        points = (points + 0.5) / self._scale - 0.5
+        if self.camera is not None and len(points):
+            points = self.camera.undistort_pixels(points)
+        return points, desc
+
+    def add(self, image: np.ndarray) -> tuple[np.ndarray | None, int, float]:
+        """Register one grey image (H, W) uint8.
+
+        Returns
+        -------
+        H : (3, 3) ideal pixel of this image -> ideal reference pixel, normalised, or None when
+            the image has fewer than ``min_inliers`` RANSAC inliers (identity for the reference)
+        inliers : int (the reference: its feature count)
+        rms_px : float, RMS transfer error of the inliers (NaN when not registered)
+
+        Raises
+        ------
+        FootageError
+            The reference image has too few features.
+        """
+        if self._ref_desc is None:
+            self.size = (image.shape[1], image.shape[0])
+            self._scale = min(1.0, self.work_width / image.shape[1])
+            points, desc = self._keypoints(image)
+            if desc is None or len(points) < self.min_inliers:
+                raise FootageError(f"{self.label}: frame 0 has too few features ({len(points)}) to register the clip")
+            self._ref_points, self._ref_desc = points, desc
+            return np.eye(3), len(points), 0.0
+        points, desc = self._keypoints(image)
+        H = None
+        count, error = 0, np.nan
+        if desc is not None and len(points) >= 8:
+            pairs = self.matcher.knnMatch(desc, self._ref_desc, k=2)
+            good = [m[0] for m in pairs if len(m) == 2 and m[0].distance < 0.8 * m[1].distance]
+            if len(good) >= 8:
+                src = points[[m.queryIdx for m in good]]
+                dst = self._ref_points[[m.trainIdx for m in good]]
+                H, mask = cv2.findHomography(src, dst, cv2.USAC_MAGSAC, self.ransac_px, maxIters=5000,
+                                             confidence=0.9999)
+                if H is not None:
+                    keep = mask.ravel().astype(bool)
+                    count = int(keep.sum())
+                    if count >= 8:
+                        # least-squares refit on the inliers (RANSAC keeps the minimal-sample fit)
+                        refit, _ = cv2.findHomography(src[keep], dst[keep], 0)
+                        if refit is not None:
+                            H = refit
+                        error = float(np.sqrt(np.mean(np.sum((_apply(H, src[keep]) - dst[keep]) ** 2, axis=1))))
+        if H is None or count < self.min_inliers:
+            return None, count, error
+        return H / H[2, 2], count, error
+
+
 def register_drone_video(
     source: Any,
     *,
@@ -257,62 +350,23 @@ def register_drone_video(
     FootageError
         If the footage cannot be read.
     """
-    detector = _features(features, max_features)
-    norm = cv2.NORM_HAMMING if features == "orb" else cv2.NORM_L2
-    matcher = cv2.BFMatcher(norm)
-    homographies, inliers, rms, registered = [], [], [], []
-    ref_points = ref_desc = None
-    size = (0, 0)
-    scale = 1.0
-    previous = np.eye(3)
     label = footage_label(source)
+    registrar = DroneFrameRegistrar(camera=camera, features=features, max_features=max_features,
+                                    work_width=work_width, ransac_px=ransac_px, min_inliers=min_inliers, label=label)
+    homographies, inliers, rms, registered = [], [], [], []
+    previous = np.eye(3)
     for index, image in iter_frames(source, gray=True, max_frames=max_frames):
-        if ref_desc is None:
-            size = (image.shape[1], image.shape[0])
-            scale = min(1.0, work_width / image.shape[1])
-        small = image if scale == 1.0 else cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
-        keypoints, desc = detector.detectAndCompute(small, None)
-        points = np.array([k.pt for k in keypoints], dtype=np.float64).reshape(-1, 2)
-        # keypoint (x, y) on the small image -> full-resolution pixel centre convention
-        points = (points + 0.5) / scale - 0.5
-        if camera is not None and len(points):
-            points = camera.undistort_pixels(points)
-        if ref_desc is None:
-            if desc is None or len(points) < min_inliers:
-                raise FootageError(f"{label}: frame 0 has too few features ({len(points)}) to register the clip")
-            ref_points, ref_desc = points, desc
-            homographies.append(np.eye(3))
-            inliers.append(len(points))
-            rms.append(0.0)
-            registered.append(True)
-            continue
-        H = None
-        count, error = 0, np.nan
-        if desc is not None and len(points) >= 8:
-            pairs = matcher.knnMatch(desc, ref_desc, k=2)
-            good = [m[0] for m in pairs if len(m) == 2 and m[0].distance < 0.8 * m[1].distance]
-            if len(good) >= 8:
-                src = points[[m.queryIdx for m in good]]
-                dst = ref_points[[m.trainIdx for m in good]]
-                H, mask = cv2.findHomography(src, dst, cv2.USAC_MAGSAC, ransac_px, maxIters=5000, confidence=0.9999)
-                if H is not None:
-                    keep = mask.ravel().astype(bool)
-                    count = int(keep.sum())
-                    if count >= 8:
-                        # least-squares refit on the inliers (RANSAC keeps the minimal-sample fit)
-                        refit, _ = cv2.findHomography(src[keep], dst[keep], 0)
-                        if refit is not None:
-                            H = refit
-                        error = float(np.sqrt(np.mean(np.sum((_apply(H, src[keep]) - dst[keep]) ** 2, axis=1))))
-        ok = H is not None and count >= min_inliers
-        homographies.append(H / H[2, 2] if ok else previous)
+        H, count, error = registrar.add(image)
+        ok = H is not None
+        homographies.append(H if ok else previous)
         inliers.append(count)
         rms.append(error)
         registered.append(ok)
         if ok:
-            previous = homographies[-1]
-    if ref_desc is None:
+            previous = H
+    if not registrar.has_reference:
         raise FootageError(f"{label}: no frames")
+    size = registrar.size
     registered_arr = np.array(registered)
     stack = np.array(homographies)
     warnings = []
