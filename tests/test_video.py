@@ -457,6 +457,34 @@ def test_transcode_review_copy_keeps_source_timestamps(clips, tmp_path):
         transcode_review_copy(clips["vfr"], clips["vfr"])
 
 
+def test_tap_sees_every_frame_and_raw_frames_tee_into_a_writer(clips, tmp_path):
+    seen = []
+    with read_frames(clips["cfr"], start=0.5, stop=0.6, every=5,
+                     tap=lambda frame, index, pts: seen.append((index, pts, frame.width))) as reader:
+        yielded = [f.index for f in reader]
+    # the tap gets every frame of the range, the iterator every 5th
+    assert [i for i, _, _ in seen] == list(range(120, 144))
+    assert yielded == list(range(120, 144, 5)) and {w for _, _, w in seen} == {W}
+    with pytest.raises(TypeError, match="tap"):
+        read_frames(clips["cfr"], tap=42)
+    # raw decoded pictures straight into the encoder: same frames, same times, downscaled
+    dst = tmp_path / "teed.mp4"
+    with VideoWriter(dst, FPS, codec="av1", max_width=160, time_base=probe(clips["cfr"]).time_base) as writer:
+        with read_frames(clips["cfr"], stop=0.1, raw=True) as frames:
+            for frame in frames:
+                assert isinstance(frame.image, av.VideoFrame)
+                writer.write(frame.image, pts=frame.pts)
+    copy = list(read_frames(dst))
+    assert [barcode(cv2.resize(f.image, (W, H), interpolation=cv2.INTER_NEAREST)) for f in copy] == list(range(24))
+    np.testing.assert_allclose([f.pts for f in copy], np.arange(24) / FPS, atol=1e-9)
+    # a frame of the output size and format is copied, not re-used (its type is reset)
+    same = tmp_path / "same.mp4"
+    with VideoWriter(same, FPS, codec="h264") as writer:
+        for frame in read_frames(clips["cfr"], stop=0.05, raw=True):
+            writer.write(frame.image)
+    assert [barcode(f.image) for f in read_frames(same)] == list(range(12))
+
+
 # --------------------------------------------------------------------------------- invariants
 @settings(max_examples=60, deadline=None)
 @given(drops=st.sets(st.integers(min_value=1, max_value=198), max_size=40),

@@ -68,7 +68,7 @@ import logging
 import math
 import numbers
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -598,7 +598,13 @@ class FrameReader(Iterator[Frame]):
     def __init__(self, path: PathLike, *, start: float | None, stop: float | None, gray: bool,
                  roi: tuple[int, int, int, int] | None, every: int, strict: bool,
                  on_backwards: Literal["raise", "drop"],
-                 index: Literal["pts_order", "frame_rate"]) -> None:
+                 index: Literal["pts_order", "frame_rate"],
+                 tap: Callable[[av.VideoFrame, int, float], None] | None = None,
+                 raw: bool = False) -> None:
+        if tap is not None and not callable(tap):
+            raise TypeError(f"tap must be a callable (frame, index, pts) or None, got {type(tap).__name__}")
+        self.tap = tap
+        self.raw = bool(raw)
         self.start = _check_seconds("start", start)
         self.stop = _check_seconds("stop", stop)
         if self.start is not None and self.stop is not None and self.stop <= self.start:
@@ -761,8 +767,10 @@ class FrameReader(Iterator[Frame]):
             previous = ticks
             index = self._index_of(ticks, seconds)
             self.last_good = Frame(index, seconds, np.empty(0, np.uint8))
+            if self.tap is not None:
+                self.tap(frame, index, seconds)
             if in_range % self.every == 0:
-                yield Frame(index, seconds, self._image(frame))
+                yield Frame(index, seconds, frame if self.raw else self._image(frame))
             in_range += 1
 
         max_ts = None if self._max_ts == -(1 << 62) else self._max_ts
@@ -845,7 +853,9 @@ def read_frames(path: PathLike, *, start: float | None = None, stop: float | Non
                 gray: bool = False, roi: tuple[int, int, int, int] | None = None,
                 every: int = 1, strict: bool = True,
                 on_backwards: Literal["raise", "drop"] = "raise",
-                index: Literal["pts_order", "frame_rate"] = "pts_order") -> FrameReader:
+                index: Literal["pts_order", "frame_rate"] = "pts_order",
+                tap: Callable[[av.VideoFrame, int, float], None] | None = None,
+                raw: bool = False) -> FrameReader:
     """Decode frames of a video with their real timestamps.
 
     Parameters
@@ -875,6 +885,15 @@ def read_frames(path: PathLike, *, start: float | None = None, stop: float | Non
     index : {"pts_order", "frame_rate"}, default "pts_order"
         How ``Frame.index`` is derived (module notes): position among all packet timestamps
         (exact, VFR and dropped frames), or ``round(pts * fps)`` (CFR only, no table).
+    tap : callable, optional
+        ``tap(frame, index, pts)`` is called with the decoded ``av.VideoFrame`` of *every* frame
+        of the range (also those `every` skips), before any conversion, in presentation order:
+        a hook to tee the decoded pictures into something else (e.g. a :class:`VideoWriter`
+        making a review copy) without decoding the file a second time. The frame belongs to
+        the decoder: use it during the call (``frame.reformat(...)`` makes a copy).
+    raw : bool, default False
+        Yield the decoded ``av.VideoFrame`` itself as ``Frame.image`` (no conversion to an
+        array; `gray` and `roi` do not apply), e.g. to pass it on to :meth:`VideoWriter.write`.
 
     Returns
     -------
@@ -894,7 +913,7 @@ def read_frames(path: PathLike, *, start: float | None = None, stop: float | Non
     ...     ...                                                  # doctest: +SKIP
     """
     return FrameReader(path, start=start, stop=stop, gray=gray, roi=roi, every=every,
-                       strict=strict, on_backwards=on_backwards, index=index)
+                       strict=strict, on_backwards=on_backwards, index=index, tap=tap, raw=raw)
 
 
 # ------------------------------------------------------------------------------------ writing
@@ -1046,8 +1065,7 @@ class VideoWriter:
         else:
             self.abort()
 
-    def _open(self, image: np.ndarray) -> None:
-        h, w = image.shape[:2]
+    def _open(self, w: int, h: int) -> None:
         out_w, out_h = _even_size(w, h, self.max_width)
         if out_w % 2 or out_h % 2:
             raise ValueError(
@@ -1096,16 +1114,20 @@ class VideoWriter:
 
         Parameters
         ----------
-        image : ndarray, shape (H, W, 3) BGR or (H, W) gray, uint8
-            Same size for every frame.
+        image : ndarray, shape (H, W, 3) BGR or (H, W) gray, uint8; or av.VideoFrame
+            Same size for every frame. A decoded ``av.VideoFrame`` (e.g. from
+            ``read_frames(..., raw=True)`` or a ``tap``) is scaled and converted to yuv420p
+            straight from its own pixel format, without a round trip through a BGR array
+            (the cheap way to make a downscaled copy of footage being decoded anyway).
         pts : float or Fraction, optional
             Presentation time in seconds (before adding `start_time`); strictly increasing.
             Give it for every frame (VFR, dropped frames) or for none (constant rate).
         """
         if self._closed:
             raise ValueError(f"{self.path}: writer is closed")
-        if not isinstance(image, np.ndarray) or image.dtype != np.uint8 or not (
-                image.ndim == 2 or (image.ndim == 3 and image.shape[2] == 3)):
+        is_frame = isinstance(image, av.VideoFrame)
+        if not is_frame and (not isinstance(image, np.ndarray) or image.dtype != np.uint8 or not (
+                image.ndim == 2 or (image.ndim == 3 and image.shape[2] == 3))):
             got = (f"{image.dtype} array of shape {image.shape}" if isinstance(image, np.ndarray)
                    else type(image).__name__)
             raise ValueError(f"{self.path}: frame {self._count} must be a uint8 array of shape "
@@ -1116,9 +1138,9 @@ class VideoWriter:
         elif explicit != self._explicit:
             raise ValueError(f"{self.path}: frame {self._count}: give pts for every frame or "
                              "for none")
+        w, h = (image.width, image.height) if is_frame else (image.shape[1], image.shape[0])
         if self._container is None:
-            self._open(image)
-        h, w = image.shape[:2]
+            self._open(w, h)
         if (w, h) != self._in_size:
             raise ValueError(f"{self.path}: frame {self._count} is {w}x{h}, earlier frames were "
                              f"{self._in_size[0]}x{self._in_size[1]}")
@@ -1135,10 +1157,17 @@ class VideoWriter:
                 f"{self.path}: frame {self._count} at {pts} s does not come after the previous "
                 f"frame (time base {self._time_base} s per tick)"
             )
-        frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(image),
-                                           format="gray" if image.ndim == 2 else "bgr24")
-        frame = frame.reformat(width=self._out_size[0], height=self._out_size[1],
-                               format="yuv420p", interpolation="AREA")
+        if is_frame:
+            source = image
+        else:
+            source = av.VideoFrame.from_ndarray(np.ascontiguousarray(image),
+                                                format="gray" if image.ndim == 2 else "bgr24")
+        frame = source.reformat(width=self._out_size[0], height=self._out_size[1],
+                                format="yuv420p", interpolation="AREA")
+        if frame is image:  # same size and format: PyAV hands back the caller's frame
+            frame = av.VideoFrame.from_ndarray(image.to_ndarray(), format="yuv420p")
+        # a decoded picture keeps its type (I/P/B), which encoders take as a forced frame type
+        frame.pict_type = av.video.frame.PictureType.NONE
         frame.pts = ticks
         frame.time_base = self._time_base
         for packet in self._stream.encode(frame):
@@ -1223,7 +1252,8 @@ def transcode_review_copy(src: PathLike, dst: PathLike, *, max_width: int = 960,
     origin = round(Fraction(info.start_time) / info.time_base) * info.time_base
     with VideoWriter(dst_path, fps, codec=codec, crf=crf, preset=preset,
                      time_base=info.time_base, max_width=max_width) as writer:
-        with read_frames(src, start=start, stop=stop, strict=strict) as frames:
+        # raw decoded pictures go straight to the scaler (no full-size BGR round trip)
+        with read_frames(src, start=start, stop=stop, strict=strict, raw=True) as frames:
             for frame in frames:
                 ticks = round(frame.pts / info.time_base)
                 writer.write(frame.image, pts=origin + ticks * info.time_base)
