@@ -239,3 +239,37 @@ def test_unreadable_video_is_reported(tmp_path, clip):
     bad.write_text("not a video")
     path = track_drone_path(bad, ground_map_of(cameras))
     assert path.status == "unreadable" and "drone.mp4" in path.message
+
+
+def test_single_pass_equals_two_passes_and_tees_a_review_copy(tmp_path, clip):
+    from calibration.drone import GroundControlPoint
+    from trackkit.drone_path import ReviewCopyRequest, clip_ground_map, track_drone_clip
+    from trackkit.video import VideoWriter, probe, read_timestamps
+
+    images, pts, cameras, truth, release_time = clip
+    video = tmp_path / "drone.mp4"
+    with VideoWriter(video, FPS, crf=12, gop=30) as writer:
+        for image in images:
+            writer.write(image)
+    gcps = [GroundControlPoint(f"c{i}", x, y) for i, (x, y) in
+            enumerate(((0.0, 12.0), (70.0, 18.0), (70.0, -18.0), (5.0, -14.0), (40.0, 22.0)))]
+    ground = clip_ground_map(video, gcps, camera=cameras[0], height=100.0, min_inliers=15)
+    assert ground.ok, ground.reason
+    two = track_drone_path(video, ground.ground_map)
+    copy = tmp_path / "copy.mp4"
+    single = track_drone_clip(video, gcps, camera=cameras[0], height=100.0, min_inliers=15,
+                              review_copy=ReviewCopyRequest(copy, max_width=320))
+    assert single.ground.ok and single.path.ok and two.ok
+    # the same frames, the same homographies where the disc flew, the same path
+    np.testing.assert_array_equal(single.path.frames, two.frames)
+    np.testing.assert_array_equal(single.ground.ground_map.frame_to_field[two.frames],
+                                  ground.ground_map.frame_to_field[two.frames])
+    np.testing.assert_array_equal(single.path.xy, two.xy)
+    assert single.path.heading == two.heading and single.path.release_time == two.release_time
+    # decoding stopped after the landing plus the copy's tail, not at the end of the clip
+    assert single.frames_decoded <= two.frames[-1] + 2 + FPS * 1.0 + 1
+    info = probe(copy)
+    assert single.review_copy == copy and info.codec == "av1" and info.width == 320
+    copied = read_timestamps(copy) + info.start_time
+    assert copied[0] <= max(two.pts[0] - 1.1, 0.0) + 1e-6 and copied[-1] >= min(two.pts[-1] + 1.0 - 1 / FPS, pts[-1]) - 1e-6
+    np.testing.assert_allclose(np.diff(copied), 1 / FPS, atol=1e-6)

@@ -54,12 +54,15 @@ from scipy.optimize import minimize_scalar
 logger = logging.getLogger(__name__)
 
 __all__ = [
+    "DroneClipResult",
     "DronePath",
     "DroneTrackSettings",
     "HeightProfile",
     "detect_blobs",
     "residual_score",
+    "ReviewCopyRequest",
     "release_from_track",
+    "track_drone_clip",
     "track_drone_path",
 ]
 
@@ -674,119 +677,165 @@ def track_drone_path(
 
         bar = tqdm(total=total, desc=progress if isinstance(progress, str) else "drone", unit="frame",
                    leave=False, disable=None)
-    warp = _Warp(ground_map)
-    keep = max(settings.reference_offsets)
     types = frame_types(video) if isinstance(video, (str, os.PathLike)) else {}
-    weak = {k for k, kind in types.items() if kind == "B"}
-    buffer: dict[int, np.ndarray] = {}
-    order: deque[int] = deque()
-    size = None
-    dt_nominal = None
-
-    # acquisition state
-    chains: list[list[tuple[int, float, np.ndarray]]] = []
-    acquire_ring = None
-    confirmed: list[tuple[int, float, np.ndarray]] | None = None
-    # tracking state
-    track: list[tuple[int, float, np.ndarray | None]] = []  # (frame, pts, pixel or None)
-    missed = 0
-    end_reason = ""
-    landed = False
-    last_pts = None
-    frames_seen = 0
+    tracker = _DiscTracker(ground_map, release_xy=release_xy, release_height=release_height, settings=settings,
+                           weak={k for k, kind in types.items() if kind == "B"}, label=label)
     try:
         for k, pts, image in source:
-            frames_seen += 1
             if bar is not None:
                 bar.update(1)
-            if k >= ground_map.frame_count:
-                end_reason = f"the ground map covers frames 0..{ground_map.frame_count - 1} only"
+            if not tracker.step(k, pts, image):
                 break
-            if image.ndim == 2:
-                image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
-            if size is None:
-                size = (image.shape[1], image.shape[0])
-            if last_pts is not None and dt_nominal is None:
-                dt_nominal = pts - last_pts
-            last_pts = pts
-            if len(buffer) and min(buffer) < k - keep:
-                pass
-            if any((k - d) in buffer for d in settings.reference_offsets):
-                if confirmed is None:
-                    if acquire_ring is None:
-                        acquire_ring = _acquisition_ring(release_xy, settings)
-                    confirmed = _acquire_step(image, buffer, warp, ground_map, k, pts, chains, acquire_ring,
-                                              release_xy, release_height, size, settings)
-                    if confirmed is not None:
-                        track = [(f, p, px) for f, p, px in confirmed]
-                        missed = 0
-                else:
-                    status = _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, settings,
-                                         weak, k in weak, release_xy)
-                    if status == "found":
-                        missed = 0
-                        stop = _stopped(track, ground_map, settings)
-                        if stop is not None:
-                            landed = True
-                            del track[stop + 1:]
-                            break
-                    elif status == "missed":
-                        missed += 1
-                        if missed > settings.max_missed:
-                            end_reason = f"disc lost after frame {_last_found(track)[0]} (not seen for {missed} frames)"
-                            break
-                    else:  # left the image
-                        end_reason = f"disc left the image after frame {_last_found(track)[0]}"
-                        break
-            buffer[k] = image
-            order.append(k)
-            while order and order[0] < k - keep:
-                buffer.pop(order.popleft(), None)
     except ValueError as exc:  # decoding problems surface as VideoError
-        if confirmed is None:
+        if not tracker.decoding_failed(exc):
             return DronePath.failed("unreadable", f"{label}: {exc}")
-        end_reason = f"decoding stopped: {exc}"
     finally:
         if bar is not None:
             bar.close()
         close = getattr(source, "close", None)
         if close is not None:
             close()
-    if confirmed is None:
-        return DronePath.failed("not found", (
-            f"{label}: no disc found leaving the release point in {frames_seen} frames "
-            f"(searched {settings.acquire_radius:g} m around ({release_xy[0]:g}, {release_xy[1]:g}))"))
-    # trim trailing misses; after a stop keep the first stationary frame as the landing
-    while track and track[-1][2] is None:
-        track.pop()
-    frames = np.array([f for f, _, _ in track], dtype=int)
-    pts = np.array([p for _, p, _ in track], dtype=np.float64)
-    pixels = np.array([px if px is not None else (np.nan, np.nan) for _, _, px in track], dtype=np.float64)
-    found = np.isfinite(pixels[:, 0])
-    is_weak = np.array([int(f) in weak for f in frames])
-    weak_note = ""
-    if (found & is_weak).any() and (found & ~is_weak).sum() >= 8:
-        found, weak_note = _judge_weak(pts, pixels, found, is_weak)
-        pixels[~found] = np.nan
-    if found.sum() >= 8:
-        middle = pixels[found][len(pixels[found]) // 2]
-        scale = _pixel_scale(ground_map, int(frames[found][len(pixels[found]) // 2]), middle)
-        cleaned = _reject_outliers(pts, pixels, found, max(2.0, settings.outlier_m / scale), 1 if landed else 0)
-        if (cleaned != found).any():
-            logger.debug("%s: %d detections inconsistent with their neighbours dropped (frames %s)", label,
-                         int((found & ~cleaned).sum()), frames[found & ~cleaned].tolist())
-        pixels[~cleaned] = np.nan
-        found = cleaned
-    message = "" if landed else (end_reason or "the clip ended before the disc stopped")
-    if weak_note:
-        message = "; ".join(m for m in (message, weak_note) if m)
-    path = DronePath(t=np.full(len(frames), np.nan), xy=np.full((len(frames), 2), np.nan), pixels=pixels, frames=frames,
-                     pts=pts, found=found, release_time=float("nan"), status="ok", message=message,
-                     heights=np.zeros(len(frames)), xy_raw=np.full((len(frames), 2), np.nan), release_point=release_xy,
-                     landed=landed)
-    logger.info("%s: disc tracked over frames %d..%d (%d detections, %s)", label, frames[0], frames[-1], found.sum(),
-                "landed" if landed else message)
-    return _map_path(path, ground_map, height, settings, release_height)
+    return tracker.finish(ground_map, height)
+
+
+class _DiscTracker:
+    """The acquisition and tracking state of :func:`track_drone_path`, fed one frame at a time.
+
+    ``step(k, pts, image)`` takes the frames in order (the ground map must already cover frame
+    ``k``) and returns False once the track has ended (landing, lost, left the image);
+    ``finish`` cleans the track and maps it to the field.
+    """
+
+    def __init__(self, ground_map: Any, *, release_xy: np.ndarray, release_height: float,
+                 settings: DroneTrackSettings, weak: set[int], label: str) -> None:
+        self.ground_map = ground_map
+        self.release_xy = release_xy
+        self.release_height = release_height
+        self.settings = settings
+        self.weak = weak
+        self.label = label
+        self.warp = _Warp(ground_map)
+        self.keep = max(settings.reference_offsets)
+        self.buffer: dict[int, np.ndarray] = {}
+        self.order: deque[int] = deque()
+        self.size: tuple[int, int] | None = None
+        # acquisition state
+        self.chains: list[list[tuple[int, float, np.ndarray]]] = []
+        self.acquire_ring: np.ndarray | None = None
+        self.confirmed: list[tuple[int, float, np.ndarray]] | None = None
+        # tracking state
+        self.track: list[tuple[int, float, np.ndarray | None]] = []  # (frame, pts, pixel or None)
+        self.missed = 0
+        self.end_reason = ""
+        self.landed = False
+        self.frames_seen = 0
+        self.done = False
+
+    @property
+    def acquired(self) -> bool:
+        return self.confirmed is not None
+
+    def step(self, k: int, pts: float, image: np.ndarray) -> bool:
+        """Process frame ``k`` (BGR or grey image); False when the track has ended."""
+        if self.done:
+            return False
+        settings, ground_map = self.settings, self.ground_map
+        self.frames_seen += 1
+        if k >= ground_map.frame_count:
+            self.end_reason = f"the ground map covers frames 0..{ground_map.frame_count - 1} only"
+            self.done = True
+            return False
+        if image.ndim == 2:
+            image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+        if self.size is None:
+            self.size = (image.shape[1], image.shape[0])
+        buffer = self.buffer
+        if any((k - d) in buffer for d in settings.reference_offsets):
+            if self.confirmed is None:
+                if self.acquire_ring is None:
+                    self.acquire_ring = _acquisition_ring(self.release_xy, settings)
+                self.confirmed = _acquire_step(image, buffer, self.warp, ground_map, k, pts, self.chains,
+                                               self.acquire_ring, self.release_xy, self.release_height, self.size,
+                                               settings)
+                if self.confirmed is not None:
+                    self.track = [(f, p, px) for f, p, px in self.confirmed]
+                    self.missed = 0
+            else:
+                track = self.track
+                status = _track_step(image, buffer, self.warp, ground_map, k, pts, track, self.missed, self.size,
+                                     settings, self.weak, k in self.weak, self.release_xy)
+                if status == "found":
+                    self.missed = 0
+                    stop = _stopped(track, ground_map, settings)
+                    if stop is not None:
+                        self.landed = True
+                        del track[stop + 1:]
+                        self.done = True
+                        return False
+                elif status == "missed":
+                    self.missed += 1
+                    if self.missed > settings.max_missed:
+                        self.end_reason = (f"disc lost after frame {_last_found(track)[0]} "
+                                           f"(not seen for {self.missed} frames)")
+                        self.done = True
+                        return False
+                else:  # left the image
+                    self.end_reason = f"disc left the image after frame {_last_found(track)[0]}"
+                    self.done = True
+                    return False
+        buffer[k] = image
+        self.order.append(k)
+        while self.order and self.order[0] < k - self.keep:
+            buffer.pop(self.order.popleft(), None)
+        return True
+
+    def decoding_failed(self, exc: Exception) -> bool:
+        """Note a decoding error; False when nothing was acquired (the clip is unreadable)."""
+        self.done = True
+        if self.confirmed is None:
+            return False
+        self.end_reason = f"decoding stopped: {exc}"
+        return True
+
+    def finish(self, ground_map: Any, height: HeightProfile) -> DronePath:
+        """The cleaned track mapped to the field through ``ground_map`` (a failed path if none)."""
+        settings, release_xy, label = self.settings, self.release_xy, self.label
+        if self.confirmed is None:
+            return DronePath.failed("not found", (
+                f"{label}: no disc found leaving the release point in {self.frames_seen} frames "
+                f"(searched {settings.acquire_radius:g} m around ({release_xy[0]:g}, {release_xy[1]:g}))"))
+        track, weak, landed = self.track, self.weak, self.landed
+        # trim trailing misses; after a stop keep the first stationary frame as the landing
+        while track and track[-1][2] is None:
+            track.pop()
+        frames = np.array([f for f, _, _ in track], dtype=int)
+        pts = np.array([p for _, p, _ in track], dtype=np.float64)
+        pixels = np.array([px if px is not None else (np.nan, np.nan) for _, _, px in track], dtype=np.float64)
+        found = np.isfinite(pixels[:, 0])
+        is_weak = np.array([int(f) in weak for f in frames])
+        weak_note = ""
+        if (found & is_weak).any() and (found & ~is_weak).sum() >= 8:
+            found, weak_note = _judge_weak(pts, pixels, found, is_weak)
+            pixels[~found] = np.nan
+        if found.sum() >= 8:
+            middle = pixels[found][len(pixels[found]) // 2]
+            scale = _pixel_scale(ground_map, int(frames[found][len(pixels[found]) // 2]), middle)
+            cleaned = _reject_outliers(pts, pixels, found, max(2.0, settings.outlier_m / scale), 1 if landed else 0)
+            if (cleaned != found).any():
+                logger.debug("%s: %d detections inconsistent with their neighbours dropped (frames %s)", label,
+                             int((found & ~cleaned).sum()), frames[found & ~cleaned].tolist())
+            pixels[~cleaned] = np.nan
+            found = cleaned
+        message = "" if landed else (self.end_reason or "the clip ended before the disc stopped")
+        if weak_note:
+            message = "; ".join(m for m in (message, weak_note) if m)
+        path = DronePath(t=np.full(len(frames), np.nan), xy=np.full((len(frames), 2), np.nan), pixels=pixels,
+                         frames=frames, pts=pts, found=found, release_time=float("nan"), status="ok", message=message,
+                         heights=np.zeros(len(frames)), xy_raw=np.full((len(frames), 2), np.nan),
+                         release_point=release_xy, landed=landed)
+        logger.info("%s: disc tracked over frames %d..%d (%d detections, %s)", label, frames[0], frames[-1],
+                    found.sum(), "landed" if landed else message)
+        return _map_path(path, ground_map, height, settings, self.release_height)
 
 
 def _last_found(track):
@@ -1219,3 +1268,344 @@ def clip_ground_map(video: str | os.PathLike, gcps: Sequence[Any], *, camera: An
         size=coarse.size, fps=coarse.fps, warnings=coarse.warnings)
     ground_map = DroneGroundMap.from_registration(result.ground_h, registration, camera=camera, height=height)
     return _replace(result, ground_map=ground_map, registration=registration)
+
+
+# ------------------------------------------------------------------------------------ single pass
+@dataclass(frozen=True)
+class ReviewCopyRequest:
+    """A downscaled AV1 copy of the drone clip, encoded from the frames the single pass decodes.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        Output file (``.mp4``), written atomically.
+    max_width : int
+        px; the copy is never upscaled.
+    lead : float
+        s of footage kept before the first detection of the disc (the release precedes it by
+        at most ``DroneTrackSettings.max_release_gap``).
+    tail : float
+        s of footage kept after the last tracked frame (the landing).
+    crf : int
+    preset : str
+        SVT-AV1 settings (as :class:`trackkit.video.VideoWriter`).
+    """
+
+    path: Path
+    max_width: int = 800
+    lead: float = 1.1
+    tail: float = 1.0
+    crf: int = 38
+    preset: str = "13"
+
+
+@dataclass(frozen=True, eq=False)
+class DroneClipResult:
+    """Outcome of :func:`track_drone_clip`.
+
+    Attributes
+    ----------
+    ground : calibration.drone.DroneGroundResult
+        The ground map (``ground.ground_map`` covers every frame of the clip; frames outside the
+        decoded stretch hold the nearest registered homography and are not ``registered``).
+    path : DronePath or None
+        None when the ground map failed (``ground.reason`` says why).
+    review_copy : pathlib.Path or None
+        The AV1 copy, when one was asked for and the disc was found.
+    frames_decoded : int
+        Frames the single pass decoded (frame 0 included).
+    """
+
+    ground: Any
+    path: DronePath | None
+    review_copy: Path | None = None
+    frames_decoded: int = 0
+
+
+class _GrowingGroundMap:
+    """Ground map of the frames registered so far (``pixel_to_field``/``field_to_pixel`` like
+    :class:`calibration.drone.DroneGroundMap`), filled frame by frame during the single pass."""
+
+    def __init__(self, frame_count: int, ground_h: np.ndarray, camera: Any, height: float | None,
+                 size: tuple[int, int]) -> None:
+        self.frame_count = int(frame_count)
+        self.ground_h, self.camera, self.height, self.size = ground_h, camera, height, size
+        self.maps: dict[int, Any] = {}
+
+    def set(self, k: int, H: np.ndarray) -> None:
+        from calibration.drone import DroneGroundMap, DroneRegistration
+
+        registration = DroneRegistration(H[None], np.zeros(1), np.zeros(1), np.ones(1, bool), self.size)
+        self.maps[int(k)] = DroneGroundMap.from_registration(self.ground_h, registration, camera=self.camera,
+                                                             height=self.height)
+
+    def _map(self, k: int):
+        try:
+            return self.maps[int(k)]
+        except KeyError:
+            raise ValueError(f"frame_index: {k} is not registered yet") from None
+
+    def pixel_to_field(self, frame_index: int, pixels: Any, height: float | np.ndarray = 0.0) -> np.ndarray:
+        return self._map(frame_index).pixel_to_field(0, pixels, height)
+
+    def field_to_pixel(self, frame_index: int, field_points: Any) -> np.ndarray:
+        return self._map(frame_index).field_to_pixel(0, field_points)
+
+
+def _strided_homography(coarse: dict[int, np.ndarray], good: list[int], j: int) -> np.ndarray:
+    """Homography of strided frame ``j``: registered, or interpolated between the registered
+    neighbours (held at the ends), as :func:`calibration.drone.register_drone_video` does."""
+    if j in coarse:
+        return coarse[j]
+    index = np.searchsorted(good, j)
+    if index == 0:
+        return coarse[good[0]]
+    if index >= len(good):
+        return coarse[good[-1]]
+    a, b = good[index - 1], good[index]
+    w = (j - a) / (b - a)
+    H = (1 - w) * coarse[a] + w * coarse[b]
+    return H / H[2, 2]
+
+
+def _frame_homography(coarse: dict[int, np.ndarray], good: list[int], k: int, stride: int, last: int) -> np.ndarray:
+    """Frame k's homography, linear between the strided frames around it (:func:`clip_ground_map`)."""
+    lo = min(k // stride, last)
+    hi = min(lo + 1, last)
+    weight = k / stride - lo if lo < last else 0.0
+    H = (1 - weight) * _strided_homography(coarse, good, lo) + weight * _strided_homography(coarse, good, hi)
+    return H / H[2, 2]
+
+
+def track_drone_clip(
+    video: str | os.PathLike,
+    gcps: Sequence[Any],
+    *,
+    camera: Any = None,
+    height: float | None = None,
+    release_xy: Sequence[float] = (0.0, 0.0),
+    release_height: float = 1.5,
+    start: float | None = None,
+    settings: DroneTrackSettings | None = None,
+    stride: int = 3,
+    min_inliers: int = 40,
+    review_copy: ReviewCopyRequest | None = None,
+    progress: bool | str = False,
+) -> DroneClipResult:
+    """Ground map and disc path of a drone clip from one decoding pass.
+
+    What :func:`clip_ground_map` followed by :func:`track_drone_path` computes, with each frame
+    decoded once: frame 0 gives the ground control (cones) and the registration reference; then
+    the stretch from ``start`` is decoded in order, every ``stride``-th frame is registered to
+    frame 0 (grey, calibration's :class:`~calibration.drone.DroneFrameRegistrar`), the frames in
+    between get interpolated homographies as soon as the next registered frame is in (a
+    look-ahead of ``stride`` frames), and the tracker runs on them. Decoding stops once the disc
+    has landed (or is lost) and the review copy, if asked for, has its tail.
+
+    Parameters
+    ----------
+    video : str or os.PathLike
+        The drone clip.
+    gcps : sequence of calibration.drone.GroundControlPoint
+    camera : calibration.Camera, optional
+        Drone intrinsics (exact parallax).
+    height : float, optional
+        m, the drone's height (needed without ``camera``).
+    release_xy, release_height, settings
+        As in :func:`track_drone_path`.
+    start : float, optional
+        s on the drone clock where the stretch to decode starts (default: the beginning); the
+        release must come at least ``max(settings.reference_offsets)`` frames after it.
+    stride : int, default 3
+        Register every n-th frame.
+    min_inliers : int, default 40
+        RANSAC inliers a registered frame needs (fewer: interpolated, and reported).
+    review_copy : ReviewCopyRequest, optional
+        Also encode a downscaled AV1 copy of the stretch around the flight from the decoded
+        pictures (scaled straight from the decoder's yuv420p, no BGR round trip).
+    progress : bool or str
+        tqdm bar.
+
+    Returns
+    -------
+    DroneClipResult
+        Expected failures are values: ``ground.status``/``reason``, ``path.status``/``message``.
+    """
+    from dataclasses import replace as _replace
+
+    from calibration.drone import DroneFrameRegistrar, DroneGroundResult, DroneRegistration, drone_ground_map
+    from calibration.video import FootageError
+    from trackkit.video import VideoError, VideoWriter, probe, read_frames, read_timestamps
+
+    settings = settings or DroneTrackSettings()
+    release_xy = np.asarray(release_xy, dtype=np.float64).reshape(2)
+    stride = max(1, int(stride))
+    label = str(video)
+    try:
+        info = probe(video)
+        count = len(read_timestamps(video, strict=False))
+        with read_frames(video, stop=float(info.frame_period or 0.04) / 2, strict=False) as reader:
+            first = next(reader, None)
+    except VideoError as exc:
+        return DroneClipResult(DroneGroundResult("failed", reason=str(exc)), None)
+    if first is None or count == 0:
+        return DroneClipResult(DroneGroundResult("failed", reason=f"{label}: no frames"), None)
+    decoded = 1
+    # ground control from frame 0 alone; the registration follows in the pass
+    ground0 = drone_ground_map([first.image], gcps, camera=camera, height=height, register=False)
+    if not ground0.ok:
+        return DroneClipResult(ground0, None, frames_decoded=decoded)
+    registrar = DroneFrameRegistrar(camera=camera, min_inliers=min_inliers, label=label)
+    try:
+        _, reference_features, _ = registrar.add(cv2.cvtColor(first.image, cv2.COLOR_BGR2GRAY))
+    except FootageError as exc:
+        return DroneClipResult(_replace(ground0, status="failed", reason=f"drone registration failed: {exc}",
+                                        ground_map=None), None, frames_decoded=decoded)
+    size = (first.image.shape[1], first.image.shape[0])
+    growing = _GrowingGroundMap(count, ground0.ground_h, camera, height, size)
+    last_strided = (count - 1) // stride
+    coarse: dict[int, np.ndarray] = {0: np.eye(3)}
+    good: list[int] = [0]
+    stats: dict[int, tuple[int, float, bool]] = {0: (reference_features, 0.0, True)}
+    types = frame_types(video)
+    tracker = _DiscTracker(growing, release_xy=release_xy, release_height=release_height, settings=settings,
+                           weak={k for k, kind in types.items() if kind == "B"}, label=label)
+    pending: deque[tuple[int, float, np.ndarray]] = deque()
+    highest_strided = 0  # the last strided frame whose registration has been attempted
+
+    writer = None
+    lead: deque[tuple[float, Any]] = deque()
+    copy_from = copy_until = None
+    if review_copy is not None:
+        fps = info.fps or 30
+        writer = VideoWriter(review_copy.path, min(fps, 240), codec="av1", crf=review_copy.crf,
+                             preset=review_copy.preset, max_width=review_copy.max_width, time_base=info.time_base)
+    origin = round(info.start_time / float(info.time_base)) * info.time_base
+
+    def small(frame) -> Any:
+        out_w, out_h = _even_scaled(frame.width, frame.height, review_copy.max_width)
+        return frame.reformat(width=out_w, height=out_h, format="yuv420p", interpolation="AREA")
+
+    def encode(pts: float, picture) -> None:
+        ticks = round(pts / float(info.time_base))
+        writer.write(picture, pts=origin + ticks * info.time_base)
+
+    def feed_tracker(final: bool) -> None:
+        """Track the pending frames whose homography is final (all of them when ``final``): the
+        registered strided frames on both sides of a frame must be in."""
+        while pending and not tracker.done and (
+                final or good[-1] >= min(pending[0][0] // stride + 1, last_strided)):
+            k, pts, image = pending.popleft()
+            growing.set(k, _frame_homography(coarse, good, k, stride, last_strided))
+            tracker.step(k, pts, image)
+        if tracker.done:
+            pending.clear()
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=count, desc=progress if isinstance(progress, str) else "drone", unit="frame", leave=False,
+                   disable=None)
+    copy_done = review_copy is None
+    last_tracked_pts = None
+    reader = read_frames(video, start=start, strict=False, raw=True)
+    try:
+        for frame in reader:
+            decoded += 1
+            if bar is not None:
+                bar.update(1)
+            k, pts, picture = frame
+            if writer is not None and not copy_done:
+                if copy_from is None:
+                    lead.append((pts, small(picture)))
+                    while lead and lead[0][0] < pts - review_copy.lead:
+                        lead.popleft()
+                else:
+                    encode(pts, small(picture))
+            if not tracker.done:
+                image = picture.to_ndarray(format="bgr24")
+                if k % stride == 0 and k // stride > highest_strided:
+                    j = k // stride
+                    H, inliers, rms = registrar.add(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
+                    stats[j] = (inliers, rms, H is not None)
+                    if H is not None:
+                        coarse[j] = H
+                        good.append(j)
+                    highest_strided = j
+                pending.append((k, pts, image))
+                feed_tracker(False)
+            if writer is not None and copy_from is None and tracker.acquired:
+                copy_from = tracker.track[0][1] - review_copy.lead
+                for lead_pts, lead_picture in lead:
+                    if lead_pts >= copy_from:
+                        encode(lead_pts, lead_picture)
+                lead.clear()
+            if tracker.done:
+                if last_tracked_pts is None:
+                    found = [p for _, p, px in tracker.track if px is not None]
+                    last_tracked_pts = found[-1] if found else pts
+                    copy_until = last_tracked_pts + (review_copy.tail if review_copy is not None else 0.0)
+                if copy_done or copy_from is None or pts >= copy_until:
+                    break
+        if not tracker.done:
+            feed_tracker(True)  # the clip ended: the last registered frame holds
+        if reader.truncated and reader.error is not None and not tracker.done:
+            tracker.decoding_failed(reader.error)
+    except BaseException as exc:
+        if writer is not None:
+            writer.abort()
+        if isinstance(exc, FootageError):
+            return DroneClipResult(_replace(ground0, status="failed", reason=f"drone registration failed: {exc}",
+                                            ground_map=None), None, frames_decoded=decoded)
+        raise
+    finally:
+        reader.close()
+        if bar is not None:
+            bar.close()
+    if reader.truncated and reader.error is not None:
+        logger.warning("%s: %s", label, reader.error)
+
+    # the whole clip's ground map: registered stretch interpolated, outside it held
+    stack = np.array([_frame_homography(coarse, good, k, stride, last_strided) for k in range(count)])
+    registered = np.zeros(count, bool)
+    inliers = np.zeros(count, int)
+    rms = np.full(count, np.nan)
+    for j, (n, e, ok) in stats.items():
+        block = slice(j * stride, min((j + 1) * stride, count))
+        inliers[block], rms[block], registered[block] = n, e, ok
+    warnings: list[str] = []
+    bad = [j for j, (_, _, ok) in stats.items() if not ok]
+    if bad:
+        warnings.append(f"{len(bad)} frames could not be registered (first: {bad[0] * stride}); their mapping is "
+                        "interpolated")
+    registration = DroneRegistration(stack, inliers, rms, registered, size, float(info.fps or 0.0), tuple(warnings))
+    try:
+        from calibration.drone import DroneGroundMap
+
+        ground_map = DroneGroundMap.from_registration(ground0.ground_h, registration, camera=camera, height=height)
+    except ValueError as exc:
+        if writer is not None:
+            writer.abort()
+        return DroneClipResult(_replace(ground0, status="failed", reason=str(exc), ground_map=None), None,
+                               frames_decoded=decoded)
+    ground = _replace(ground0, ground_map=ground_map, registration=registration,
+                      warnings=tuple(ground0.warnings) + tuple(warnings))
+    path = tracker.finish(ground_map, None)
+    copy_path = None
+    if writer is not None:
+        if copy_from is not None and writer.frames_written:
+            writer.close()
+            copy_path = Path(review_copy.path)
+        else:
+            writer.abort()
+    logger.info("%s: single pass decoded %d of %d frames", label, decoded, count)
+    return DroneClipResult(ground, path, copy_path, decoded)
+
+
+def _even_scaled(width: int, height: int, max_width: int) -> tuple[int, int]:
+    """Output size of a copy at most ``max_width`` wide (as :class:`trackkit.video.VideoWriter`)."""
+    if width <= max_width:
+        return width, height
+    out_w = max(2, int(max_width) // 2 * 2)
+    return out_w, max(2, int(round(height * max_width / width / 2)) * 2)
