@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from calibration import Camera
-from trackkit.estimators.attitude import AttitudeData, fit_attitude
+import simcore
+from trackkit.estimators.attitude import AttitudeData, fit_attitude, normal_rotations, rotation_between
 from trackkit.estimators.geometry import (moments_to_ellipse, normal_from_release, polygon_moments,
                                           projection_jacobian, roll_nose_from_normal, silhouette_moments)
 from trackkit.estimators.motion import GRAVITY, CameraTrackData, fit_motion
@@ -110,6 +111,64 @@ def test_attitude_fit_from_predicted_silhouettes():
     assert fit.ok
     assert abs(math.degrees(fit.roll - roll)) < 1.0
     assert abs(math.degrees(fit.nose - nose)) < 1.0
+
+
+def test_rotation_between_takes_a_to_b():
+    rng = np.random.default_rng(11)
+    a = rng.normal(size=3)
+    a /= np.linalg.norm(a)
+    b = rng.normal(size=(6, 3))
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    rot = rotation_between(a, np.vstack([b, a]))
+    assert np.allclose(rot[:-1] @ a, b, atol=1e-12)
+    assert np.allclose(rot @ np.transpose(rot, (0, 2, 1)), np.eye(3), atol=1e-12)
+    assert np.allclose(np.linalg.det(rot), 1.0)
+    assert np.allclose(rot[-1], np.eye(3))
+    # smallest rotation: the axis a x b is left in place
+    axis = np.cross(a, b[0])
+    assert np.allclose(rot[0] @ axis, axis, atol=1e-12)
+
+
+@pytest.mark.parametrize("spin_direction", [1, -1])
+def test_attitude_fit_corrects_the_precession_after_release(spin_direction):
+    """Silhouettes of a simulated flight 0.05-0.15 s after release: the constant-normal fit is
+    biased in roll by the precession; with the model's per-detection rotations the release roll
+    comes back."""
+    rig = _rig()
+    disc = simcore.load_disc("dd2")
+    release = simcore.ReleaseParameters.from_degrees(speed=20.0, spin=100.0, pitch=8.0, roll=12.0, nose=1.0,
+                                                     yaw=-10.0, release_height=1.5, spin_direction=spin_direction)
+    flight = simcore.simulate(disc, release)
+    t = np.arange(12, 37) / 240.0
+    state = flight.sample(t)
+    normals = simcore.frames.body_axes(state.attitude)[..., 2, :]
+    constant, corrected = [], []
+    for cam in rig.values():
+        px = cam.project(state.position)
+        ok = np.all(np.isfinite(px), axis=1) & cam.in_image(px, margin=20)
+        _, cov = silhouette_moments(projection_jacobian(cam, state.position[ok]), normals[ok], 0.211)
+        constant.append(AttitudeData(cam, state.position[ok], np.zeros((ok.sum(), 2)), cov))
+        # the correction from a slightly wrong release (the first fit's), as measure_release does
+        guess = simcore.ReleaseParameters(release.speed, release.spin, release.pitch, release.roll - 0.03,
+                                          release.nose, release.yaw, 1.5, spin_direction)
+        corrected.append(AttitudeData(cam, state.position[ok], np.zeros((ok.sum(), 2)), cov,
+                                      rotations=normal_rotations(disc, guess, t[ok])))
+    start = ((0.2, 0.0),)
+    biased = fit_attitude(constant, release.pitch, release.yaw, starts=start)
+    fit = fit_attitude(corrected, release.pitch, release.yaw, starts=start)
+    assert biased.ok and fit.ok
+    # the model turns the roll by some 15-25 deg/s: the constant-normal fit is off by > 1 deg
+    assert abs(math.degrees(biased.roll - release.roll)) > 1.0
+    assert abs(math.degrees(fit.roll - release.roll)) < 0.1
+    assert abs(math.degrees(fit.nose - release.nose)) < 0.1
+
+
+def test_normal_rotations_identity_before_release():
+    disc = simcore.load_disc("dd2")
+    release = simcore.ReleaseParameters.from_degrees(speed=20.0, spin=100.0, pitch=8.0, roll=12.0)
+    rot = normal_rotations(disc, release, np.array([-0.02, 0.0, 0.1]))
+    assert np.allclose(rot[:2], np.eye(3))
+    assert not np.allclose(rot[2], np.eye(3), atol=1e-3)
 
 
 @pytest.mark.parametrize("rate", [-150.0, 95.0, 300.0])

@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 
 import simcore
 from trackkit.columns import MESSAGE, RELEASE_PARAMETERS, STATUS, THROW, uncertainty_column
-from trackkit.estimators.attitude import AttitudeData, fit_attitude
+from trackkit.estimators.attitude import AttitudeData, fit_attitude, normal_rotations
 from trackkit.estimators.geometry import plane_basis, roll_nose_from_normal
 from trackkit.estimators.motion import CameraTrackData, apparent_major, fit_motion
 from trackkit.estimators.spin import fit_spin, line_angles
@@ -369,10 +369,64 @@ def _gated_motion(tracks: list, release_height: float, diameter: float):
                 "noise (a wrong track?)"))
     return motion, dropped, readmitted
 
+#: Spin per release speed assumed for the precession correction when the spin is not measured,
+#: rad/s per m/s (the middle of the study's 4.5-6; the roll rate scales as 1 / spin).
+NOMINAL_SPIN_PER_SPEED = 5.25
+#: Refits of the attitude with the precession predicted from the previous fit.
+PRECESSION_ITERATIONS = 2
+
+
+def _plausible_attitude(attitude):
+    """The fit, or the fit marked failed when its roll or nose is physically implausible."""
+    if not attitude.ok:
+        return attitude
+    for name, value in (("roll_deg", math.degrees(attitude.roll)), ("nose_deg", math.degrees(attitude.nose))):
+        lo, hi = PLAUSIBLE[name]
+        if not lo <= value <= hi:
+            return dataclasses.replace(attitude, ok=False, message=(
+                f"implausible attitude fit ({name} {value:.1f} outside {lo:g}..{hi:g})"))
+    return attitude
+
+
+def _precession_refit(data, times, attitude, values, spin_rate, spin_direction, release_position, diameter,
+                      disc, wind):
+    """Refit the attitude with each detection's normal turned as the model predicts after release.
+
+    The constant-normal fit sees the disc 0.05-0.15 s after release on average and so measures a
+    roll a couple of degrees off (the precession, see
+    :func:`trackkit.estimators.attitude.normal_rotations`). The fitted release is simulated, the
+    normal's rotation from release to each detection applied to the candidate normals and the
+    attitude refitted from the previous solution; repeated :data:`PRECESSION_ITERATIONS` times
+    (the correction depends weakly on the release, so this converges in one or two).
+
+    Returns the corrected fit, or ``attitude`` unchanged if a refit fails (logged).
+    """
+    height = float(release_position[2]) if np.all(np.isfinite(release_position)) else simcore.DEFAULT_RELEASE_HEIGHT
+    current = attitude
+    for _ in range(PRECESSION_ITERATIONS):
+        try:
+            release = simcore.ReleaseParameters(
+                speed=float(values[0]), spin=float(spin_rate), pitch=float(values[1]), roll=current.roll,
+                nose=current.nose, yaw=float(values[2]), release_height=max(height, 0.3),
+                spin_direction=int(spin_direction))
+        except (TypeError, ValueError) as exc:
+            log.warning("precession correction skipped: release not valid for the model (%s)", exc)
+            return current
+        corrected = [dataclasses.replace(d, rotations=normal_rotations(disc, release, t, wind))
+                     for d, t in zip(data, times)]
+        fit = _plausible_attitude(fit_attitude(corrected, values[1], values[2], diameter=diameter,
+                                               starts=((current.roll, current.nose),)))
+        if not fit.ok:
+            log.warning("precession-corrected attitude fit failed (%s): constant-normal fit kept", fit.message)
+            return current
+        current = fit
+    return current
+
 
 def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, handedness: str = "right",
                     style: str = "backhand", diameter: float = 0.211, throw: str | None = None,
-                    videos: dict | None = None) -> ReleaseMeasurement:
+                    videos: dict | None = None, disc: simcore.Disc | None = None,
+                    wind: simcore.Wind | None = None) -> ReleaseMeasurement:
     """Measure the release parameters of one throw from its near cameras.
 
     Parameters
@@ -392,6 +446,11 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
         Throw id (default: the folder name).
     videos : dict of str to path, optional
         Video per role overriding ``throw_dir / f"{role}.mp4"``.
+    disc : simcore.Disc, optional
+        The disc thrown, for the flight model that predicts how the attitude changes after
+        release (default ``simcore.load_disc("dd2")``); ``diameter`` stays the outline's size.
+    wind : simcore.Wind, optional
+        Wind for that prediction (default still air).
 
     Returns
     -------
@@ -406,6 +465,12 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
         raise TypeError(f"cameras must be a dict role -> calibration.Camera, got {type(cameras).__name__}")
     if handedness not in ("right", "left") or style not in ("backhand", "forehand"):
         raise ValueError(f"handedness must be right/left and style backhand/forehand, got {handedness!r}, {style!r}")
+    if disc is None:
+        disc = simcore.load_disc("dd2")
+    elif not isinstance(disc, simcore.Disc):
+        raise TypeError(f"disc must be a simcore.Disc, got {type(disc).__name__}")
+    if wind is not None and not isinstance(wind, simcore.Wind):
+        raise TypeError(f"wind must be a simcore.Wind or None, got {type(wind).__name__}")
     throw = throw or throw_dir.name
     videos = dict(videos or {})
     observations: dict[str, DiscObservations] = {}
@@ -473,7 +538,7 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
     # ------------------------------------------------------------------ attitude
     attitude = None
     if motion is not None and motion.ok:
-        data = []
+        data, times = [], []
         for tr in tracks:
             role = role_of[tr.camera.name]
             obs = observations[role]
@@ -484,33 +549,10 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
             px = tr.camera.project(pos)
             px2 = tr.camera.project(pos + vel * 1e-3)
             data.append(AttitudeData(tr.camera, pos, (px2 - px) / 1e-3, obs.covariance[sel], obs.scale))
-        attitude = fit_attitude(data, values[1], values[2], diameter=diameter)
-        if attitude.ok:
-            for name, value in (("roll_deg", math.degrees(attitude.roll)), ("nose_deg", math.degrees(attitude.nose))):
-                lo, hi = PLAUSIBLE[name]
-                if not lo <= value <= hi:
-                    attitude = dataclasses.replace(attitude, ok=False, message=(
-                        f"implausible attitude fit ({name} {value:.1f} outside {lo:g}..{hi:g})"))
-                    break
-        if attitude.ok:
-            # nose is relative to the velocity: the launch angle's uncertainty adds to it
-            h = 1e-4
-            r_p, n_p, _ = roll_nose_from_normal(attitude.normal, values[1] + h, values[2])
-            r_y, n_y, _ = roll_nose_from_normal(attitude.normal, values[1], values[2] + h)
-            jac = np.array([[(r_p - attitude.roll) / h, (r_y - attitude.roll) / h],
-                            [(n_p - attitude.nose) / h, (n_y - attitude.nose) / h]])
-            total = attitude.covariance + jac @ cov[1:3, 1:3] @ jac.T
-            used = ", ".join(f"{n} {k} frames" for n, k in attitude.used.items())
-            prov = f"silhouette-moment attitude fit over {used} (chi2 {attitude.chi2:.2f})"
-            if len(attitude.used) > 1:
-                prov += "; cameras combined"
-            params["roll_deg"] = _measured("roll_deg", math.degrees(attitude.roll), math.degrees(math.sqrt(total[0, 0])), prov)
-            params["nose_deg"] = _measured("nose_deg", math.degrees(attitude.nose), math.degrees(math.sqrt(total[1, 1])), prov)
-    for name in ("roll_deg", "nose_deg"):
-        if name not in params:
-            reason = ("needs the motion fit (pitch, yaw, disc positions)" if motion is None or not motion.ok
-                      else attitude.message if attitude is not None else "no silhouettes")
-            params[name] = _missing(name, reason)
+            times.append(t)
+        # first with the normal held at its release value (the spin fit needs a plane; the
+        # silhouettes' mean normal serves it), then corrected for the precession after the spin
+        attitude = _plausible_attitude(fit_attitude(data, values[1], values[2], diameter=diameter))
 
     # ------------------------------------------------------------------ spin
     spin_direction = 0
@@ -547,6 +589,46 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
             reason = (statuses.get("ground", "") if "ground" not in windows else
                       "needs the disc attitude and positions")
             params[name] = _missing(name, f"ground camera: {reason}")
+
+    # ------------------------------------------------------------------ attitude after release
+    if attitude is not None and attitude.ok:
+        spin_rate = (params["spin_radps"].value if params["spin_radps"].ok
+                     else NOMINAL_SPIN_PER_SPEED * values[0])
+        # the thrower's declared style fixes the spin direction (right backhand and left forehand
+        # spin clockwise seen from above); it decides the sign of the precession
+        direction = 1 if (handedness, style) in (("right", "backhand"), ("left", "forehand")) else -1
+        if spin_direction and spin_direction != direction:
+            log.warning("throw %s: plate-line spin direction %+d disagrees with a %s-handed %s (%+d); the "
+                        "declared style is used for the precession", throw, spin_direction, handedness, style,
+                        direction)
+        constant = attitude
+        attitude = _precession_refit(data, times, attitude, values, spin_rate, direction, release_position,
+                                     diameter, disc, wind)
+        log.info("throw %s: precession-corrected attitude roll %.2f -> %.2f deg, nose %.2f -> %.2f deg", throw,
+                 math.degrees(constant.roll), math.degrees(attitude.roll), math.degrees(constant.nose),
+                 math.degrees(attitude.nose))
+    if attitude is not None:
+        attitude = _plausible_attitude(attitude)
+        if attitude.ok:
+            # nose is relative to the velocity: the launch angle's uncertainty adds to it
+            h = 1e-4
+            r_p, n_p, _ = roll_nose_from_normal(attitude.normal, values[1] + h, values[2])
+            r_y, n_y, _ = roll_nose_from_normal(attitude.normal, values[1], values[2] + h)
+            jac = np.array([[(r_p - attitude.roll) / h, (r_y - attitude.roll) / h],
+                            [(n_p - attitude.nose) / h, (n_y - attitude.nose) / h]])
+            total = attitude.covariance + jac @ cov[1:3, 1:3] @ jac.T
+            used = ", ".join(f"{n} {k} frames" for n, k in attitude.used.items())
+            prov = (f"silhouette-moment attitude fit over {used} (chi2 {attitude.chi2:.2f}); normal turned "
+                    "per detection by the simulated precession")
+            if len(attitude.used) > 1:
+                prov += "; cameras combined"
+            params["roll_deg"] = _measured("roll_deg", math.degrees(attitude.roll), math.degrees(math.sqrt(total[0, 0])), prov)
+            params["nose_deg"] = _measured("nose_deg", math.degrees(attitude.nose), math.degrees(math.sqrt(total[1, 1])), prov)
+    for name in ("roll_deg", "nose_deg"):
+        if name not in params:
+            reason = ("needs the motion fit (pitch, yaw, disc positions)" if motion is None or not motion.ok
+                      else attitude.message if attitude is not None else "no silhouettes")
+            params[name] = _missing(name, reason)
 
     # ------------------------------------------------------------------ per-camera tracks
     tracks_out = {}

@@ -27,7 +27,7 @@ from scipy.optimize import least_squares
 
 from .geometry import moments_to_ellipse, normal_from_release, projection_jacobian, silhouette_moments
 
-__all__ = ["AttitudeData", "AttitudeFit", "fit_attitude"]
+__all__ = ["AttitudeData", "AttitudeFit", "fit_attitude", "normal_rotations", "rotation_between"]
 
 log = logging.getLogger(__name__)
 
@@ -44,6 +44,10 @@ class AttitudeData:
     covariance : ndarray, shape (N, 2, 2), pixels^2, measured area covariance
     scale : float
         Working scale of the measurement (segmentation noise is per working pixel).
+    rotations : ndarray, shape (N, 3, 3), optional
+        Per detection, the rotation taking the disc's top normal at release to its normal at the
+        detection's time (the attitude changes after release: precession, :func:`normal_rotations`);
+        None = the normal at release for every detection.
     """
 
     camera: object
@@ -51,6 +55,7 @@ class AttitudeData:
     velocity_px: NDArray[np.float64]
     covariance: NDArray[np.float64]
     scale: float = 1.0
+    rotations: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)
@@ -120,7 +125,9 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
             if len(cache) > 64:
                 cache.clear()
             normal = normal_from_release(roll, nose, pitch, yaw)
-            cache[key] = [moments_to_ellipse(silhouette_moments(j, normal, diameter)[1]) for j in jacs]
+            cache[key] = [moments_to_ellipse(silhouette_moments(
+                j, normal if d.rotations is None else d.rotations @ normal, diameter)[1])
+                for j, d in zip(jacs, data)]
         return cache[key]
 
     def predict(x, k):
@@ -182,3 +189,73 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
     ok = bool(np.all(np.isfinite(cov)) and abs(sol.x[0]) < 1.45 and abs(sol.x[1]) < 1.45)
     return AttitudeFit(float(sol.x[0]), float(sol.x[1]), cov, normal, chi2, used, blur, ok,
                        "" if ok else "attitude fit at its bounds")
+
+
+def rotation_between(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Smallest rotations taking unit vectors ``a`` to ``b``.
+
+    Parameters
+    ----------
+    a : ndarray, shape (3,)
+    b : ndarray, shape (N, 3)
+        Unit vectors.
+
+    Returns
+    -------
+    ndarray, shape (N, 3, 3)
+        ``R[i] @ a == b[i]``; the rotation is about ``a x b[i]`` (identity where they are equal).
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float).reshape(-1, 3)
+    axis = np.cross(a, b)  # sin(angle) * unit axis
+    cos = b @ a
+    k = np.zeros((b.shape[0], 3, 3))
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+    k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = axis[:, 2], -axis[:, 1], axis[:, 0]
+    # Rodrigues with K built from sin * axis: R = I + K + K^2 (1 - cos) / sin^2 = I + K + K^2 / (1 + cos)
+    return np.eye(3)[None] + k + (k @ k) / (1.0 + np.maximum(cos, -1 + 1e-12))[:, None, None]
+
+
+def normal_rotations(disc, release, times: NDArray[np.float64], wind=None) -> NDArray[np.float64]:
+    """How the disc's top normal turns after release, predicted by the flight model.
+
+    The disc is not frozen at its release attitude while the cameras watch it: the pitching
+    moment precesses it (``dphi/dt = -M / (omega (I_xy - I_z))``, some 20-25 deg/s in roll for a
+    typical throw), so detections 0.05-0.15 s after release show a normal a few degrees away
+    from the release normal. This simulates the release (``simcore.simulate``) and returns, per
+    time, the smallest rotation from the simulated normal at release to the simulated normal
+    then; applied to a candidate release normal it predicts the normal at that detection.
+
+    Parameters
+    ----------
+    disc : simcore.Disc
+    release : simcore.ReleaseParameters
+        The release to simulate (an estimate; the correction depends on it only weakly).
+    times : ndarray, shape (N,), s since release
+        Times of the detections; times <= 0 (still in the hand) get the identity.
+    wind : simcore.Wind, optional
+        Still air if None.
+
+    Returns
+    -------
+    ndarray, shape (N, 3, 3)
+        Rotations; the identity everywhere if the flight cannot be simulated (logged).
+    """
+    import simcore  # local: only this function needs the flight model
+
+    times = np.asarray(times, dtype=float).reshape(-1)
+    out = np.tile(np.eye(3), (times.size, 1, 1))
+    after = times > 0
+    if not after.any():
+        return out
+    try:
+        traj = simcore.simulate(disc, release, wind)
+    except (ValueError, simcore.FlightError) as exc:
+        log.warning("attitude: release not simulated (%s); normal held constant", exc)
+        return out
+    # times beyond the simulated flight (a landing within the window cannot happen) are clipped
+    sample_t = np.concatenate([[0.0], np.minimum(times[after], float(traj.t[-1]))])
+    normals = simcore.frames.body_axes(traj.sample(sample_t).attitude)[..., 2, :]
+    normals = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    out[after] = rotation_between(normals[0], normals[1:])
+    return out
