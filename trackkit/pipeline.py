@@ -41,7 +41,7 @@ import pandas as pd
 
 from trackkit.columns import (COMPARISON_COLUMNS, MEASURED_PATH_COLUMNS, MESSAGE, RELEASE_COLUMNS,
                               RELEASE_PARAMETERS, SIMULATED_PATH_COLUMNS, STATUS, THROW, uncertainty_column)
-from trackkit.drone_path import DronePath, DroneTrackSettings, release_from_track, track_drone_path
+from trackkit.drone_path import DronePath, DroneTrackSettings, release_from_track
 from trackkit.io import atomic_write_text
 from trackkit.manifest import cache_key, hash_files, jsonable, toolkit_version, write_manifest
 from trackkit.session import Session, Throw, load_session, select_throws
@@ -387,42 +387,92 @@ def _measure_release(session: Session, throw: Throw, cameras: dict, calibration_
 
 
 def _drone_path(session: Session, throw: Throw, cameras: dict, extras: dict, release_xy, settings: ProcessSettings,
-                notes: list[str]) -> tuple[DronePath | None, Any, str]:
-    """(DronePath or None, ground map result or None, why not)."""
+                notes: list[str], review_copy: Path | None = None) -> tuple[DronePath | None, Any, str, Path | None]:
+    """(DronePath or None, ground map result or None, why not, teed review copy or None).
+
+    One decoding pass of the drone clip (:func:`trackkit.drone_path.track_drone_clip`): the
+    ground control in frame 0, the registration and the tracking on the same decoded frames,
+    and, with ``review_copy``, the recording's AV1 copy encoded from them.
+    """
     video = throw.videos.get("drone")
     if video is None:
-        return None, None, throw.missing.get("drone", "no drone video")
+        return None, None, throw.missing.get("drone", "no drone video"), None
     from calibration.session import load_calibration_config
-    from trackkit.drone_path import clip_ground_map
+    from trackkit.drone_path import ReviewCopyRequest, track_drone_clip
 
     try:
         gcps = load_calibration_config(session.folder).ground_control
     except ValueError as exc:
-        return None, None, f"ground control points: {exc}"
+        return None, None, f"ground control points: {exc}", None
     camera = cameras.get("drone")
     entry = session.camera_for_role("drone")
     height = entry.height if entry is not None and entry.height else extras.get("drone", {}).get("height")
-    options = {"min_inliers": settings.registration_min_inliers, "stride": settings.registration_stride}
-    ground = clip_ground_map(video, gcps, camera=camera, height=height, **options)
-    if not ground.ok and camera is not None and gcps and all(g.pixel is None for g in gcps):
-        # cones not found in this clip: look for them where the calibrated drone saw them
+    request = None
+    if review_copy is not None:
+        from trackkit.recording import RecordingSettings
+
+        recording = RecordingSettings()
+        # the copy starts before the first detection by the recording's margin plus the largest
+        # gap the release may have before it, and ends the recording's margin after the landing
+        request = ReviewCopyRequest(review_copy, max_width=recording.drone_max_width,
+                                    lead=recording.drone_margin[0] + settings.drone.max_release_gap,
+                                    tail=recording.drone_margin[1], crf=recording.crf, preset=recording.preset)
+
+    def run(points):
+        return track_drone_clip(video, points, camera=camera, height=height, release_xy=release_xy,
+                                release_height=throw.release_height, settings=settings.drone,
+                                stride=settings.registration_stride, min_inliers=settings.registration_min_inliers,
+                                review_copy=request, progress=f"throw {throw.id} drone" if settings.progress else False)
+
+    clip = run(gcps)
+    ground = clip.ground
+    if not ground.ok and clip.frames_decoded <= 1 and camera is not None and gcps and all(g.pixel is None for g in gcps):
+        # cones not found in this clip (frame 0 only was decoded): look where the calibrated drone saw them
         from dataclasses import replace as _replace
 
         hints = camera.project(np.array([[g.x, g.y, 0.0] for g in gcps]))
         hinted = [_replace(g, pixel=(float(u), float(v))) for g, (u, v) in zip(gcps, hints)]
-        retry = clip_ground_map(video, hinted, camera=camera, height=height, **options)
-        if retry.ok:
+        retry = run(hinted)
+        if retry.ground.ok:
             notes.append("drone: ground control from the calibrated drone pose (cones not found in this clip: "
                          f"{ground.reason})")
-            ground = retry
+            clip, ground = retry, retry.ground
     if not ground.ok:
-        return None, ground, f"drone ground map: {ground.reason}"
+        return None, ground, f"drone ground map: {ground.reason}", None
     notes.extend(f"drone: {w}" for w in ground.warnings)
-    path = track_drone_path(video, ground.ground_map, release_xy=release_xy, release_height=throw.release_height,
-                            settings=settings.drone, progress=f"throw {throw.id} drone" if settings.progress else False)
-    if not path.ok:
-        return None, ground, f"drone path: {path.status}: {path.message}"
-    return path, ground, ""
+    path = clip.path
+    if path is None or not path.ok:
+        why = "no path" if path is None else f"{path.status}: {path.message}"
+        return None, ground, f"drone path: {why}", clip.review_copy
+    return path, ground, "", clip.review_copy
+
+
+def _near_review_copies(throw: Throw, measurement, folder: Path, jobs: int = 2):
+    """Start the near cameras' AV1 review copies in the background (threads: PyAV and SVT-AV1
+    release the GIL, so they run beside the drone pass). Returns {role: future of Path}."""
+    from trackkit.recording import RecordingSettings
+    from trackkit.video import transcode_review_copy
+
+    settings = RecordingSettings()
+    tracks = {} if measurement is None else (getattr(measurement, "cameras", {}) or {})
+    todo = {}
+    for role in NEAR_ROLES:
+        video, track = throw.videos.get(role), tracks.get(role)
+        release = float(getattr(track, "release_time", float("nan"))) if track is not None else float("nan")
+        if video is not None and np.isfinite(release):
+            todo[role] = (video, max(0.0, release + settings.near_window[0]), release + settings.near_window[1])
+    if not todo:
+        return None, {}
+    folder.mkdir(parents=True, exist_ok=True)
+    pool = futures.ThreadPoolExecutor(max_workers=max(1, min(jobs, len(todo))), thread_name_prefix="review-copy")
+
+    def make(role, video, start, stop):
+        target = folder / f"{throw.id}_{role}_review.mp4"
+        transcode_review_copy(video, target, max_width=settings.near_max_width, codec="av1", start=start, stop=stop,
+                              crf=settings.crf, preset=settings.preset, strict=False)
+        return target
+
+    return pool, {role: pool.submit(make, role, *args) for role, args in todo.items()}
 
 
 def _tracker_path(throw: Throw, release_xy) -> tuple[pd.DataFrame | None, float, float, float, str]:
@@ -530,9 +580,11 @@ def _uncertainty(params: dict, throw: Throw):
     return Uncertainty(**values)
 
 
-def _camera_reviews(throw: Throw, cameras: dict, measurement, path: DronePath | None, drone_reason: str, ground):
+def _camera_reviews(throw: Throw, cameras: dict, measurement, path: DronePath | None, drone_reason: str, ground,
+                    copies: Mapping[str, Path] | None = None):
     from trackkit.review import CameraReview
 
+    copies = copies or {}
     reviews = []
     for role in NEAR_ROLES:
         video = throw.videos.get(role)
@@ -541,7 +593,8 @@ def _camera_reviews(throw: Throw, cameras: dict, measurement, path: DronePath | 
             reviews.append(CameraReview(role=role, camera=cameras.get(role), missing=throw.missing.get(role, "no video")))
         elif track is not None:
             try:
-                reviews.append(CameraReview.from_track(role, track, camera=cameras.get(role), video=video))
+                reviews.append(CameraReview.from_track(role, track, camera=cameras.get(role), video=video,
+                                                       review_video=copies.get(role)))
             except (TypeError, ValueError) as exc:
                 reviews.append(CameraReview(role=role, camera=cameras.get(role), video=video, status=f"overlay: {exc}"))
         else:
@@ -558,7 +611,7 @@ def _camera_reviews(throw: Throw, cameras: dict, measurement, path: DronePath | 
             role="drone", camera=cameras.get("drone"), video=video, release_time=float(path.release_time),
             frames=path.frames, pts=path.pts, centre=path.pixels, axes=np.full((n, 2), 2.0), angle=np.zeros(n),
             found=path.found, path_pixels=np.where(np.isfinite(path.pixels), path.pixels, np.nan),
-            path_pts=path.pts))
+            path_pts=path.pts, review_video=copies.get("drone")))
     return reviews
 
 
@@ -593,6 +646,10 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
             params[name] = _Parameter(table[name], unc, "session.toml release table (hand-measured"
                                       + ("" if given else ", uncertainty: the study's measurement interval") + ")", "")
     release_xy = position[:2] if np.all(np.isfinite(position[:2])) else np.zeros(2)
+    review_folder = context.out_dir / ".cache" / throw.id / "review"
+    copy_pool, near_copies = (_near_review_copies(throw, measurement, review_folder) if settings.recording
+                              else (None, {}))
+    drone_copy = None
 
     # ---- 2. measured path
     clock = time.perf_counter()
@@ -603,7 +660,9 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
     release_time_drone = float("nan")
     if "drone" in throw.videos:
         try:
-            path, ground, drone_reason = _drone_path(session, throw, cameras, extras, release_xy, settings, notes)
+            path, ground, drone_reason, drone_copy = _drone_path(
+                session, throw, cameras, extras, release_xy, settings, notes,
+                review_copy=review_folder / f"{throw.id}_drone_review.mp4" if settings.recording else None)
         except Exception as exc:
             logger.exception("throw %s: drone path failed", throw.id)
             drone_reason = f"drone path failed: {type(exc).__name__}: {exc}"
@@ -696,6 +755,7 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
     timings["monte_carlo_s"] = time.perf_counter() - clock
 
     # ---- 5. comparison
+    clock = time.perf_counter()
     comparison = _empty_comparison_row(throw.id)
     comparison["measured_source"] = source
     comparison["release_time_drone_s"] = release_time_drone
@@ -763,8 +823,17 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
     # ---- the throw's recording
     if settings.recording:
         clock = time.perf_counter()
+        copies = {"drone": drone_copy} if drone_copy is not None else {}
+        for role, job in near_copies.items():
+            try:
+                copies[role] = job.result()
+            except (ValueError, OSError) as exc:  # the recording makes its own copy (or says why not)
+                logger.warning("throw %s: %s review copy failed: %s", throw.id, role, exc)
+        if copy_pool is not None:
+            copy_pool.shutdown()
+        timings["review_copies_wait_s"] = time.perf_counter() - clock
         recording = _write_throw_recording(context, throw, session, cameras, measurement, path, drone_reason, ground,
-                                           params, trajectory, measured, mc, status, message, disc)
+                                           params, trajectory, measured, mc, status, message, disc, copies)
         timings["recording_s"] = time.perf_counter() - clock
         result = replace(result, recording=recording)
     timings["total_s"] = time.perf_counter() - started
@@ -772,7 +841,7 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
 
 
 def _write_throw_recording(context, throw, session, cameras, measurement, path, drone_reason, ground, params,
-                           trajectory, measured, mc, status, message, disc) -> str:
+                           trajectory, measured, mc, status, message, disc, copies=None) -> str:
     try:
         from trackkit.recording import write_throw_recording
         from trackkit.review import ThrowReview
@@ -781,7 +850,7 @@ def _write_throw_recording(context, throw, session, cameras, measurement, path, 
         return f"not written: {exc}"
     try:
         review = ThrowReview(
-            throw=throw.id, cameras=_camera_reviews(throw, cameras, measurement, path, drone_reason, ground),
+            throw=throw.id, cameras=_camera_reviews(throw, cameras, measurement, path, drone_reason, ground, copies),
             parameters={name: (p.value, p.uncertainty, p.provenance, p.reason) for name, p in params.items()},
             simulated=trajectory,
             measured_t=None if measured is None else measured["t"].to_numpy(),
