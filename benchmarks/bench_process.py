@@ -9,7 +9,10 @@ Usage::
 
 Prints one JSON object: per throw the processing time (without recording), the decode time of
 its videos (PyAV, every frame, threaded, no pixel conversion) and their ratio, the extra time of
-the recording, and the errors against the truth (``trackkit.pipeline.score_against_truth``).
+the recording (``recording_extra_s``: the recording step itself; ``recording_overhead_s``: the
+throw's time with recording minus without, which also counts the review copies the pipeline
+encodes beside the drone pass), and the errors against the truth
+(``trackkit.pipeline.score_against_truth``).
 """
 
 from __future__ import annotations
@@ -107,6 +110,7 @@ def main(argv=None) -> int:
             decode[role], frames[role] = seconds, count
         decode_total = sum(decode.values())
         process_time = t_plain.timings.get("total_s", float("nan"))
+        process_time_rec = t_rec.timings.get("total_s", float("nan"))
         recording_time = t_rec.timings.get("recording_s", float("nan"))
         score = scores.get(throw.id, {})
         throws[throw.id] = {
@@ -115,8 +119,12 @@ def main(argv=None) -> int:
             "decode_s": decode_total,
             "ratio": process_time / decode_total if decode_total else None,
             "recording_extra_s": recording_time,
-            "ratio_with_recording": t_rec.timings.get("total_s", float("nan")) / decode_total if decode_total else None,
-            "steps_s": {k: v for k, v in t_plain.timings.items() if k != "total_s"},
+            # the whole cost of the recording: review copies teed/encoded during the other steps included
+            "recording_overhead_s": process_time_rec - process_time,
+            "recording_overhead_fraction": (process_time_rec - process_time) / process_time if process_time else None,
+            "ratio_with_recording": process_time_rec / decode_total if decode_total else None,
+            "steps_s": {k: v for k, v in t_plain.timings.items() if k != "total_s" and k.endswith("_s")},
+            "steps_with_recording_s": {k: v for k, v in t_rec.timings.items() if k != "total_s" and k.endswith("_s")},
             "decode_per_video_s": decode,
             "frames": frames,
             "errors": score,
@@ -132,7 +140,7 @@ def main(argv=None) -> int:
         "session_s": {"without_recording": total, "with_recording": total_rec},
         "throws": throws,
         "mean_ratio": float(np.mean(ratios)) if ratios else None,
-        "targets": {"ratio_max": 1.5, **TARGETS},
+        "targets": {"ratio_max": 1.5, "recording_overhead_fraction_max": 0.2, **TARGETS},
     }
     print(json.dumps(_round(report), indent=1))
     if not args.keep:

@@ -185,3 +185,18 @@ def test_reference_throws_parse_and_compare(reference, tmp_path):
     assert comparison["path_rms_m"].notna().all() and (comparison["path_points"] > 100).all()
     # the Tracker path's initial heading agrees with the hand-measured yaw within the study's 2 deg interval
     assert (abs(comparison["drone_yaw_deg"] - table["yaw_deg"]) < 2.5).all()
+
+
+def test_jobs_process_throws_in_worker_processes_with_the_same_results(tracker_session, tmp_path):
+    import os
+
+    session, _ = tracker_session
+    serial = process_session(session, tmp_path / "serial", settings=ProcessSettings(**FAST))
+    parallel = process_session(session, tmp_path / "parallel", settings=ProcessSettings(**{**FAST, "jobs": 2}))
+    assert [t.throw for t in parallel.throws] == ["01", "02"] and parallel.all_ok
+    for name in ("release.csv", "comparison.csv"):
+        pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "parallel" / name), pd.read_csv(tmp_path / "serial" / name))
+    # each throw ran in a spawned worker, not in this process
+    workers = {t.timings.get("pid") for t in parallel.throws}
+    assert os.getpid() not in workers and None not in workers
+    assert {t.timings.get("pid") for t in serial.throws} == {os.getpid()}

@@ -30,6 +30,7 @@ import json
 import logging
 import math
 import multiprocessing
+import os
 import time
 import traceback
 from dataclasses import asdict, dataclass, field, replace
@@ -837,6 +838,7 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
         timings["recording_s"] = time.perf_counter() - clock
         result = replace(result, recording=recording)
     timings["total_s"] = time.perf_counter() - started
+    timings["pid"] = os.getpid()  # which process ran the throw (--jobs)
     return result
 
 
