@@ -63,16 +63,20 @@ def _measure_session(folder: Path, handedness: str, style: str, timing: bool) ->
     import tomllib
     cameras = load_cameras(folder / "truth" / "cameras.toml")
     truth = pd.read_csv(folder / "truth.csv", dtype={"throw": str})
+    session_wind = tomllib.loads((folder / "session.toml").read_text()).get("wind", {})
+    wind = simcore.Wind(float(session_wind.get("speed", 0.0)), math.radians(float(session_wind.get("direction_deg", 0.0))),
+                        session_wind.get("profile", "log"), float(session_wind.get("reference_height", 1.5)))
     rows = []
     for _, t in truth.iterrows():
         throw_dir = folder / "throws" / t["throw"]
         meta = tomllib.loads((throw_dir / "truth" / "throw.toml").read_text())
-        disc_d = float(simcore.load_disc(meta["disc"]).diameter)
+        disc = simcore.load_disc(meta["disc"])
         height = 1.5  # nominal: the measured height is an output
         decode = _decode_seconds(throw_dir) if timing else math.nan
         start = time.perf_counter()
+        # the session's measured mean wind (what the pipeline has), not the throw's true wind
         m = measure_release(throw_dir, cameras, release_height=height, handedness=handedness, style=style,
-                            diameter=disc_d)
+                            diameter=float(disc.diameter), disc=disc, wind=wind)
         elapsed = time.perf_counter() - start
         row = {"session": folder.name, "throw": t["throw"], "measure_s": elapsed, "decode_s": decode}
         for name in RELEASE_PARAMETERS:
