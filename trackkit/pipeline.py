@@ -5,7 +5,7 @@ Per throw (:func:`process_throw`):
 1. release parameters from the near cameras (:func:`trackkit.release.measure_release`); values a
    throw's ``release = {...}`` table in session.toml gives fill parameters the cameras could not
    measure (hand-measured, as in the study);
-2. the drone path (:func:`trackkit.drone_path.track_drone_path` on the calibration package's
+2. the drone path (:func:`trackkit.drone_path.track_drone_clip`: one decoding pass for the calibration package's
    per-frame ground map of the throw's drone clip), or the throw's ``tracker.txt`` (a Tracker
    export) when there is no drone video;
 3. the yaw: the near cameras' yaw and the drone path's initial heading, combined by inverse
