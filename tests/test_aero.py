@@ -319,3 +319,17 @@ def test_clear_solution_keeps_mesh_and_initial_fields(tmp_path):
     left = sorted(str(p.relative_to(case)) for p in case.rglob("*") if p.is_dir())
     assert left == ["0", "constant", "constant/polyMesh", "processor0", "processor0/0",
                     "processor0/constant", "processor0/constant/polyMesh"]
+
+
+def test_stop_request_rewrites_control_dict(tmp_path):
+    from trackkit.aero.run import _set_stop_at, _settled
+
+    sweep = fake_sweep(tmp_path, alphas=(0.0,), preset=aero.PRESETS["smoke"].with_(min_iterations=100))
+    case = sweep.case_dir(0)
+    converge(case, 0.1, 0.04, -0.02)
+    assert not _settled(case, sweep.preset, 99)
+    assert _settled(case, sweep.preset, 150)
+    _set_stop_at(case, "writeNow")
+    assert re.search(r"^stopAt\s+writeNow;", (case / "system" / "controlDict").read_text(), re.M)
+    _set_stop_at(case, "endTime")
+    assert re.search(r"^stopAt\s+endTime;", (case / "system" / "controlDict").read_text(), re.M)

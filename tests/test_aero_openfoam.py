@@ -105,3 +105,17 @@ def test_smoke_collect_and_fly(smoke_sweep, tmp_path):
 
     assert main(["simulate", "--disc", str(disc_file), "--speed", "24.7", "--spin", "138",
                  "--pitch", "15.5", "--roll", "21.8", "--yaw", "-31.6", "--json"]) == 0
+
+
+def test_settled_run_is_asked_to_stop_early(tmp_path):
+    mesh = trimesh.creation.icosphere(subdivisions=3)
+    mesh.apply_scale([0.1055, 0.1055, 0.012])
+    mesh.export(tmp_path / "e.stl")
+    preset = aero.PRESETS["smoke"].with_(iterations=400, write_interval=400, min_iterations=40)
+    sweep = aero.write_case(tmp_path / "e.stl", tmp_path / "s", preset=preset, alphas=[0])
+    result = aero.run_sweeps(sweep, settings=aero.RunSettings(nice=19, poll=0.5))[sweep.root][0]
+    assert result.status == "converged", result.message
+    assert 40 <= result.iterations < 130  # stopped on the coefficients, not SIMPLE's residual controls
+    control = (sweep.case_dir(0) / "system" / "controlDict").read_text()
+    assert "stopAt          writeNow;" in control
+    assert (sweep.case_dir(0) / str(result.iterations)).is_dir()  # it wrote before stopping

@@ -438,7 +438,7 @@ writePrecision  8;
 writeCompression off;
 timeFormat      general;
 timePrecision   8;
-runTimeModifiable false;
+runTimeModifiable true;  // the runner sets stopAt writeNow once the coefficients settle
 
 functions
 {{

@@ -52,6 +52,10 @@ class Preset:
         Largest spread (max - min over ``window``) of ``Cl``, ``Cd``, ``Cm`` for "converged".
     max_residual : float
         Largest final initial residual of any field for "converged".
+    min_iterations : int or None
+        From this iteration on, the solver is asked to write and stop as soon as the
+        coefficients and residuals meet the convergence criterion (None: always run
+        ``iterations``, or until SIMPLE's residual controls are met).
     speed : float
         Free-stream speed, m/s (the study: 26.9).
     nu : float
@@ -76,6 +80,7 @@ class Preset:
     window: int
     tolerance: dict = field(default_factory=lambda: {"Cl": 0.01, "Cd": 0.004, "Cm": 0.004})
     max_residual: float = 1e-2
+    min_iterations: int | None = None
     speed: float = 26.9
     nu: float = 1.5e-5
     turbulence_intensity: float = 0.01
@@ -95,6 +100,10 @@ class Preset:
             value = getattr(self, key)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"preset {self.name!r}: {key} must be a positive integer, got {value!r}")
+        if self.min_iterations is not None and not (
+                isinstance(self.min_iterations, int) and self.window <= self.min_iterations <= self.iterations):
+            raise ValueError(f"preset {self.name!r}: min_iterations must be None or an integer from "
+                             f"window ({self.window}) to iterations ({self.iterations}), got {self.min_iterations!r}")
         if self.window > self.iterations:
             raise ValueError(f"preset {self.name!r}: window ({self.window}) exceeds iterations "
                              f"({self.iterations})")
@@ -122,12 +131,12 @@ PRESETS: dict[str, Preset] = {
     "coarse": Preset(name="coarse", upstream=5.0, downstream=15.0, half_width=5.0,
                      cells_per_diameter=2.0, surface_level=7, feature_level=7, near_level=5,
                      wake_level=4, wake_length=3.0, layers=0, iterations=1000, write_interval=250,
-                     window=200),
+                     window=200, min_iterations=400),
     # The study: 0.3 mm surface cells (level 7 from a D/5.5 background), 15 prism layers.
     "fine": Preset(name="fine", upstream=5.0, downstream=15.0, half_width=5.0,
                    cells_per_diameter=5.5, surface_level=7, feature_level=7, near_level=5,
                    wake_level=4, wake_length=4.0, layers=15, iterations=6000, write_interval=500,
-                   window=1000, tolerance={"Cl": 0.005, "Cd": 0.002, "Cm": 0.002}),
+                   window=1000, tolerance={"Cl": 0.005, "Cd": 0.002, "Cm": 0.002}, min_iterations=2000),
 }
 
 

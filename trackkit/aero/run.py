@@ -6,7 +6,9 @@ mesher and the solver under ``mpirun -parallel``), each tool's output in ``log.<
 tool whose log ends with ``End`` is done and is not run again; a solver that was stopped
 resumes from its last written iteration; an angle whose result is ``converged`` is never run
 again. While the solver runs, the coefficient history is watched: a diverging run is stopped at
-once instead of burning its remaining iterations.
+once instead of burning its remaining iterations, and from the preset's ``min_iterations`` on,
+a run whose coefficients and residuals meet the convergence criterion is asked (``stopAt
+writeNow``) to write and finish.
 
 Angles (and discs) are independent, so a sweep is a bag of tasks: with one worker they run one
 after another in this process; with several workers, or a scheduler address, they go through
@@ -20,6 +22,7 @@ import json
 import logging
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -32,7 +35,7 @@ from trackkit.io import atomic_write_text
 from .case import SweepCase, load_sweep
 from .presets import Preset
 from .results import (DIVERGED_LIMIT, STATUS_FILE, AngleResult, analyse_case, log_finished,
-                      read_coefficients, read_status, write_report)
+                      read_coefficients, read_residuals, read_status, write_report)
 
 logger = logging.getLogger(__name__)
 
@@ -178,6 +181,9 @@ def _run_tool(case: Path, name: str, command: list[str], settings: RunSettings,
     argv = (["nice", "-n", str(settings.nice)] if settings.nice else []) + command
     start = time.monotonic()
     last_report = start
+    stop_asked = False
+    if name == "simpleFoam":
+        _set_stop_at(case, "endTime")  # a resumed run must not obey an earlier stop request
     with open(log, "wb") as out:
         process = subprocess.Popen(argv, cwd=case, stdout=out, stderr=subprocess.STDOUT,
                                    stdin=subprocess.DEVNULL, env=foam_environment(),
@@ -198,6 +204,11 @@ def _run_tool(case: Path, name: str, command: list[str], settings: RunSettings,
                     if diverged:
                         _stop(process)
                         return f"simpleFoam diverged by iteration {iteration}; stopped"
+                    if not stop_asked and _settled(case, preset, iteration):
+                        stop_asked = True
+                        logger.info("%s: coefficients settled at iteration %d; asking simpleFoam "
+                                    "to write and stop", case.name, iteration)
+                        _set_stop_at(case, "writeNow")
                     if time.monotonic() - last_report > 60:
                         last_report = time.monotonic()
                         logger.info("%s: iteration %d of %d (%.0f s)", case.name, iteration,
@@ -209,6 +220,32 @@ def _run_tool(case: Path, name: str, command: list[str], settings: RunSettings,
     if code != 0 or not log_finished(log):
         return f"{name} failed (exit {code}): {_fatal_lines(log)} (see {case.name}/{log.name})"
     return None
+
+
+def _set_stop_at(case: Path, value: str) -> None:
+    """Set ``stopAt`` in the case's controlDict (read by the solver at run time)."""
+    path = case / "system" / "controlDict"
+    text = path.read_text(encoding="utf-8")
+    new = re.sub(r"^(\s*stopAt\s+)\w+;", lambda m: f"{m.group(1)}{value};", text, count=1, flags=re.M)
+    if new != text:
+        atomic_write_text(path, new, durable=False)
+
+
+def _settled(case: Path, preset: Preset, iteration: int) -> bool:
+    """Whether a running solver has met the convergence criterion (early stop)."""
+    if preset.min_iterations is None or iteration < preset.min_iterations:
+        return False
+    try:
+        window = read_coefficients(case).tail(preset.window)
+    except ValueError:
+        return False
+    if len(window) < preset.window:
+        return False
+    for key, tol in preset.tolerance.items():
+        if not float(window[key].max() - window[key].min()) <= tol:
+            return False
+    residuals = read_residuals(case / "log.simpleFoam")
+    return bool(residuals) and all(v <= preset.max_residual for v in residuals.values())
 
 
 def _clear_solution(case: Path) -> None:
