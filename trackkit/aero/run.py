@@ -325,8 +325,8 @@ def run_angle(case: str | os.PathLike, preset: Preset, ranks: int = 1,
         logger.info("%s: %s", case.name, name)
         error = _run_tool(case, name, command, settings, preset)
         if error:
-            state = "diverged" if "diverged" in error or (
-                name == "simpleFoam" and _latest_iteration(case)[0] > 0) else "failed"
+            # A solver killed from outside is not a diverged one: its values stay, flagged.
+            state = "diverged" if ("diverged" in error or "floating point exception" in error) else "failed"
             logger.warning("%s: %s", case.name, error)
             _write_state(case, state=state, message=error, wall_time=time.monotonic() - start)
             return analyse_case(case, preset)
