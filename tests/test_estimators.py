@@ -10,7 +10,7 @@ import pytest
 from calibration import Camera
 import simcore
 from trackkit.estimators.attitude import AttitudeData, fit_attitude, normal_rotations, rotation_between
-from trackkit.estimators.geometry import (moments_to_ellipse, normal_from_release, polygon_moments,
+from trackkit.estimators.geometry import (moments_to_ellipse, normal_from_release, plane_basis, polygon_moments,
                                           projection_jacobian, roll_nose_from_normal, silhouette_moments)
 from trackkit.estimators.motion import GRAVITY, CameraTrackData, fit_motion
 from trackkit.estimators.spin import fit_spin
@@ -181,3 +181,48 @@ def test_spin_fit_unwraps_half_turn_ambiguity(rate):
     assert fit.rate == pytest.approx(abs(rate), rel=0.01)
     assert fit.direction == (-1 if rate > 0 else 1)
     assert abs(fit.spectral_rate - abs(rate)) < 0.1 * abs(rate)
+
+
+@pytest.mark.parametrize("spin_direction", [1, -1])
+def test_plate_line_spin_direction_from_rendered_ground_frames(spin_direction):
+    """The renderer's disc (clockwise seen from above for +1, right backhand; counter-clockwise
+    for -1, e.g. left backhand) seen by the ground camera looking up: the plate-line angle in the
+    plane basis of the top normal, its rate and its direction agree with the rendered truth."""
+    from trackkit.estimators.spin import line_angles
+    from trackkit.synthetic.disc import DiscModel, DiscTrack, render_disc
+
+    disc = simcore.load_disc("dd2")
+    release = simcore.ReleaseParameters.from_degrees(speed=20.0, spin=105.0, pitch=8.0, roll=14.0, nose=1.0,
+                                                     yaw=-6.0, release_height=1.5, spin_direction=spin_direction)
+    track = DiscTrack(simcore.simulate(disc, release), thrower=None, spin0=0.4)
+    camera = _rig()["ground"]
+    model = DiscModel.build(float(disc.diameter), "orange")
+    sun = np.array([0.3, 0.2, 0.93])
+    sun /= np.linalg.norm(sun)
+    t = np.arange(2, 14) / 240.0  # while the whole plate is in the image
+    centres, axes, _ = track.state(t)
+    width, height = camera.size
+    rng = np.random.default_rng(11)
+    images = np.empty((t.size, height, width, 3), np.uint8)
+    for i in range(t.size):
+        sky = np.full((height, width, 3), 190.0, np.float32)
+        sprite = render_disc(camera, model, centres[i:i + 1], axes[i:i + 1], sun)
+        assert sprite is not None
+        h, w = sprite.alpha.shape
+        region = sky[sprite.y0:sprite.y0 + h, sprite.x0:sprite.x0 + w]
+        sky[sprite.y0:sprite.y0 + h, sprite.x0:sprite.x0 + w] = sprite.rgb[..., ::-1] + (1 - sprite.alpha[..., None]) * region
+        images[i] = np.clip(sky + rng.normal(0, 2.0, sky.shape), 0, 255).astype(np.uint8)
+    # the normal the spin sampling uses: the mean over the frames (what the attitude fit gives)
+    normal = axes[:, 2].mean(axis=0)
+    normal /= np.linalg.norm(normal)
+    angle, strength = line_angles(images, (0, 0), 1.0, camera, centres, normal, float(disc.diameter))
+    assert np.all(np.isfinite(angle))
+    basis = plane_basis(normal)
+    line = axes[:, 0]  # the line runs along the spinning body x axis
+    truth = np.arctan2(line @ basis[1], line @ basis[0]) % np.pi
+    off = (angle - truth + np.pi / 2) % np.pi - np.pi / 2
+    assert np.max(np.abs(np.degrees(off))) < 4.0
+    fit = fit_spin(t, angle, 1 / 240)
+    assert fit.ok
+    assert fit.direction == spin_direction
+    assert fit.rate == pytest.approx(release.spin, rel=0.03)

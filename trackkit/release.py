@@ -439,7 +439,8 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
         Nominal release height, m (search region and starting point; the measured height is
         reported in ``release_position``).
     handedness, style : str
-        ``right``/``left``, ``backhand``/``forehand`` (only used to check the spin direction).
+        ``right``/``left``, ``backhand``/``forehand`` (the spin direction for the precession correction when the plate line
+        gives none, and a check of the measured one).
     diameter : float
         Disc diameter, m.
     throw : str, optional
@@ -594,13 +595,14 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
     if attitude is not None and attitude.ok:
         spin_rate = (params["spin_radps"].value if params["spin_radps"].ok
                      else NOMINAL_SPIN_PER_SPEED * values[0])
-        # the thrower's declared style fixes the spin direction (right backhand and left forehand
-        # spin clockwise seen from above); it decides the sign of the precession
-        direction = 1 if (handedness, style) in (("right", "backhand"), ("left", "forehand")) else -1
-        if spin_direction and spin_direction != direction:
+        # the spin direction decides the sign of the precession: the plate line's when measured
+        # (what to_release_parameters passes on), else the declared style's (right backhand and
+        # left forehand spin clockwise seen from above)
+        declared = 1 if (handedness, style) in (("right", "backhand"), ("left", "forehand")) else -1
+        direction = spin_direction or declared
+        if spin_direction and spin_direction != declared:
             log.warning("throw %s: plate-line spin direction %+d disagrees with a %s-handed %s (%+d); the "
-                        "declared style is used for the precession", throw, spin_direction, handedness, style,
-                        direction)
+                        "measured direction is used", throw, spin_direction, handedness, style, declared)
         constant = attitude
         attitude = _precession_refit(data, times, attitude, values, spin_rate, direction, release_position,
                                      diameter, disc, wind)

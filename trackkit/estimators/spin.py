@@ -109,8 +109,10 @@ def line_angles(images: NDArray[np.uint8], origin: tuple[int, int], scale: float
         vals = cv2.remap(gray, wx.astype(np.float32).reshape(1, -1), wy.astype(np.float32).reshape(1, -1),
                          cv2.INTER_LINEAR).reshape(rhos.size, thetas.size).mean(axis=0)
         z = np.sum(vals * np.exp(-2j * thetas))
-        # dark line: the profile's minimum is at the line, half a period from the harmonic's peak
-        angle[i] = (np.angle(z) / 2 + np.pi / 2) % np.pi
+        # a profile peaking at theta0 has z ~ exp(-2i theta0): the harmonic's peak is at
+        # -arg(z) / 2 (the sign matters: +arg(z) / 2 mirrors the angle and with it the spin
+        # direction); the dark line, the profile's minimum, is half a period from that peak
+        angle[i] = (-np.angle(z) / 2 + np.pi / 2) % np.pi
         strength[i] = 2 * abs(z) / vals.size / max(float(vals.mean()), 1.0)
     return angle, strength
 
