@@ -8,9 +8,16 @@ Usage::
 Per throw, the drone clip is mapped (:func:`trackkit.drone_path.clip_ground_map`, the drone's
 calibrated intrinsics when ``calibration/cameras.toml`` has them) and tracked twice: with the
 *true* heights for the parallax (the tracker and mapping alone) and with a *nominal* flight
-matched to the measured flight time (no release parameters). Errors: path RMS against the true
-path at the same time since release (each on its own release-time estimate), landing point,
-initial heading (yaw) and release time. Prints one JSON object.
+matched to the measured flight time (no release parameters); both take the release time and
+heading from the quadratic early-track fit. A third mode, ``release_shape``, is what the pipeline
+does when the near cameras measured the release: true heights, and the release time and heading
+from aligning a simulation of the release with the early track
+(:func:`trackkit.drone_path.release_from_shape`). The release simulated there is the throw's
+true release except the yaw (the drone's own quadratic heading) under the session's *measured*
+wind (not the throw's true wind), so the shape carries the wind error but not the near cameras'
+errors (docs/process.md gives the sensitivity to those). Errors: path RMS against the true path
+at the same time since release (each on its own release-time estimate), landing point, initial
+heading (yaw, with its 1-sigma ``yaw_unc_deg``) and release time. Prints one JSON object.
 """
 
 from __future__ import annotations
@@ -49,6 +56,7 @@ def _errors(path, truth: pd.DataFrame, true_yaw: float, true_release: float) -> 
         "path_max_m": float(distance.max()),
         "landing_m": float(np.hypot(*(path.landing_point - landing))),
         "yaw_deg": float((math.degrees(path.heading) - true_yaw + 180) % 360 - 180),
+        "yaw_unc_deg": float(math.degrees(path.heading_unc)),
         "release_time_ms": 1000.0 * (path.release_time - true_release),
         "found_fraction": float(path.found.mean()),
         "landed": bool(path.landed),
@@ -59,6 +67,7 @@ def _errors(path, truth: pd.DataFrame, true_yaw: float, true_release: float) -> 
 def bench_session(folder: Path) -> dict:
     from calibration.files import load_cameras
     from calibration.session import load_calibration_config
+    from simcore import ReleaseParameters, simulate
     from trackkit.pipeline import _nominal_heights
     from trackkit.session import load_session
 
@@ -94,10 +103,22 @@ def bench_session(folder: Path) -> dict:
             if heights is None:
                 break
             nominal = nominal.with_height(ground.ground_map, heights)
+        shaped = true_heights
+        try:
+            simulated = simulate(throw.load_disc(), ReleaseParameters.from_degrees(
+                speed=release["speed_mps"], spin=release["spin_radps"], pitch=release["pitch_deg"],
+                roll=release["roll_deg"], nose=release["nose_deg"], yaw=math.degrees(true_heights.heading),
+                release_height=throw.release_height, spin_direction=int(release.get("spin_direction", 1)),
+                release_position=tuple(map(float, true_heights.release_point))), throw.wind)
+            shaped = true_heights.with_height(ground.ground_map, (truth["t"].to_numpy(), truth["z"].to_numpy()),
+                                              shape=(simulated.t, simulated.position[:, :2], simulated.release.yaw))
+        except ValueError as exc:
+            logging.getLogger(__name__).warning("%s/%s: no release_shape mode: %s", folder.name, throw.id, exc)
         results[f"{folder.name}/{throw.id}"] = {
             "map_s": map_seconds, "track_s": track_seconds,
             "true_heights": _errors(true_heights, truth, release["yaw_deg"], true_release),
             "nominal_heights": _errors(nominal, truth, release["yaw_deg"], true_release),
+            "release_shape": _errors(shaped, truth, release["yaw_deg"], true_release),
         }
     return results
 
@@ -123,7 +144,7 @@ def main(argv=None) -> int:
     for folder in folders:
         throws.update(bench_session(folder))
     summary = {}
-    for mode in ("true_heights", "nominal_heights"):
+    for mode in ("true_heights", "nominal_heights", "release_shape"):
         rows = [v[mode] for v in throws.values() if mode in v and "path_rms_m" in v[mode]]
         if rows:
             summary[mode] = {
@@ -132,6 +153,9 @@ def main(argv=None) -> int:
                 "landing_m_mean": float(np.mean([r["landing_m"] for r in rows])),
                 "yaw_deg_abs_mean": float(np.mean([abs(r["yaw_deg"]) for r in rows])),
                 "within_targets": {k: int(sum(abs(r[k]) <= v for r in rows)) for k, v in TARGETS.items()},
+                # share of throws whose yaw error is within 1 and 2 sigma of the reported uncertainty
+                "yaw_coverage_1sigma": float(np.mean([abs(r["yaw_deg"]) <= r["yaw_unc_deg"] for r in rows])),
+                "yaw_coverage_2sigma": float(np.mean([abs(r["yaw_deg"]) <= 2 * r["yaw_unc_deg"] for r in rows])),
             }
     print(json.dumps({"benchmark": "drone path", "targets": TARGETS, "summary": summary, "throws": throws},
                      indent=1, default=lambda x: round(x, 4) if isinstance(x, float) else str(x)))

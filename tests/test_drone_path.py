@@ -18,8 +18,8 @@ from calibration.camera import Camera
 from calibration.drone import DroneGroundMap
 from calibration.synthetic import drifting_drone_cameras, grass_texture
 from simcore import ReleaseParameters, Wind, load_disc, simulate
-from trackkit.drone_path import (DroneTrackSettings, detect_blobs, release_from_track, residual_score,
-                                 track_drone_path)
+from trackkit.drone_path import (DroneTrackSettings, detect_blobs, release_from_shape, release_from_track,
+                                 residual_score, track_drone_path)
 
 W, H = 1280, 720
 FOCAL = 1430.0  # ~7 cm per pixel on the ground from 100 m: the disc is ~3 px wide
@@ -177,6 +177,43 @@ def test_release_from_track_recovers_time_and_heading():
     assert 0 < rt_unc < 0.01 and 0 < h_unc < math.radians(1)
     with pytest.raises(ValueError, match="at least 4"):
         release_from_track(t[:3], xy[:3], np.zeros(2))
+
+
+def _early_track(truth, release_time, rng, noise=0.05):
+    """Drone-like samples (30 fps, first 1.5 s, first frame 0.1 s after release) of a flight."""
+    tau = 0.1 + np.arange(45) / FPS
+    xy = np.column_stack([np.interp(tau, truth.t, truth.position[:, c]) for c in range(2)])
+    return release_time + tau, xy + rng.normal(0, noise, xy.shape)
+
+
+def test_release_from_shape_removes_the_curvature_bias():
+    # a strongly hyzer-curving flight: the quadratic's velocity at release is pulled by the
+    # curvature; aligning the simulated shape (simulated at a wrong heading) is not
+    rng = np.random.default_rng(5)
+    disc, wind = load_disc("dd2"), Wind.from_degrees(3.0, 40.0)
+    release = ReleaseParameters.from_degrees(speed=24.0, spin=130.0, pitch=8.0, roll=22.0, nose=1.0, yaw=-7.0)
+    truth = simulate(disc, release, wind)
+    t, xy = _early_track(truth, 4.2, rng)
+    shape_release = ReleaseParameters.from_degrees(speed=24.0, spin=130.0, pitch=8.0, roll=22.0, nose=1.0, yaw=-5.0)
+    shape_flight = simulate(disc, shape_release, wind)
+    shape = (shape_flight.t, shape_flight.position[:, :2], shape_release.yaw)
+    rt, rt_unc, heading, heading_unc, speed = release_from_shape(t, xy, np.zeros(2), shape, window=1.2)
+    errors = []
+    for _ in range(20):
+        t_n, xy_n = _early_track(truth, 4.2, rng)
+        errors.append(math.degrees(release_from_shape(t_n, xy_n, np.zeros(2), shape, window=1.2)[2]) + 7.0)
+    quadratic = math.degrees(release_from_track(t, xy, np.zeros(2), window=1.0)[2]) + 7.0
+    assert abs(math.degrees(heading) + 7.0) < 0.15
+    assert rt == pytest.approx(4.2, abs=0.005)
+    assert speed == pytest.approx(24.0 * math.cos(math.radians(8.0)), rel=0.02)
+    assert abs(quadratic) > 3 * abs(math.degrees(heading) + 7.0)
+    # the fit's sigma describes the scatter over noise draws
+    assert 0.5 < float(np.std(errors)) / math.degrees(heading_unc) < 2.0
+    assert 0 < rt_unc < 0.01
+    with pytest.raises(ValueError, match="at least 4"):
+        release_from_shape(t[:3], xy[:3], np.zeros(2), shape)
+    with pytest.raises(ValueError, match="shape"):
+        release_from_shape(t, xy, np.zeros(2), (shape[0][::-1], shape[1], 0.0))
 
 
 def _check_path(path, truth, release_time, *, rms_max, landing_max, yaw_max_deg):

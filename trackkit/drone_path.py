@@ -61,6 +61,7 @@ __all__ = [
     "detect_blobs",
     "residual_score",
     "ReviewCopyRequest",
+    "release_from_shape",
     "release_from_track",
     "track_drone_clip",
     "track_drone_path",
@@ -117,6 +118,13 @@ class DroneTrackSettings:
         time; 1 s balances the pixel noise of a 2-3 px disc against the path's curvature).
     max_release_gap : float
         s, the release may precede the first detection by at most this.
+    shape_window : float
+        s of the early track aligned with a simulated flight (:func:`release_from_shape`, when
+        the mapping is given a ``shape``); 0.8 s was the most robust to errors of the simulated
+        release on the benchmark throws (docs/process.md).
+    shape_heading_floor : float
+        rad, model error added in quadrature to the aligned heading's fit uncertainty (the
+        simulated shape's own error: wind, roll, nose; calibrated on the benchmark throws).
     smooth_window : int
         Frames of the local quadratic smoother of the mapped path (odd; 1 = no smoothing).
     max_fill : int
@@ -143,6 +151,8 @@ class DroneTrackSettings:
     stop_frames: int = 2
     release_window: float = 1.0
     max_release_gap: float = 0.6
+    shape_window: float = 0.8
+    shape_heading_floor: float = math.radians(0.3)
     smooth_window: int = 5
     max_fill: int = 6
 
@@ -247,15 +257,26 @@ class DronePath:
         })
 
     def with_height(self, ground_map: Any, height: HeightProfile, *, settings: "DroneTrackSettings | None" = None,
-                    release_height: float = 1.5) -> "DronePath":
+                    release_height: float = 1.5, shape: "FlightShape | None" = None) -> "DronePath":
         """Redo the mapping, release time and heading with another height profile.
 
         The detections (pixels) are kept; only the parallax correction changes. Two passes of
         (release time -> heights -> mapping) make the heights consistent with the release time.
+
+        Parameters
+        ----------
+        ground_map : calibration.drone.DroneGroundMap
+        height : HeightProfile
+        settings : DroneTrackSettings, optional
+        release_height : float, m
+        shape : (t, xy, heading), optional
+            A simulated flight of the measured release (s since release, (M, 2) field m, rad):
+            the release time and heading then come from aligning it with the early track
+            (:func:`release_from_shape`) instead of a quadratic fit (:func:`release_from_track`).
         """
         if len(self) == 0:
             return self
-        return _map_path(self, ground_map, height, settings or DroneTrackSettings(), release_height)
+        return _map_path(self, ground_map, height, settings or DroneTrackSettings(), release_height, shape)
 
 
 # ------------------------------------------------------------------------------------ scoring
@@ -1117,8 +1138,121 @@ def release_from_track(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, *,
     return t[0] + tau0, time_unc, heading, heading_unc, speed
 
 
+#: ``shape`` argument: a simulated flight ``(t, xy, heading)`` — s since release, (M, 2) field m
+#: starting at the release point, rad initial heading — whose early path the track is aligned to.
+FlightShape = tuple[np.ndarray, np.ndarray, float]
+
+
+def _shape_positions(t_model: np.ndarray, xy_model: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Model positions at ``tau`` (s since release, (K,)); before release along the initial velocity."""
+    out = np.column_stack([np.interp(tau, t_model, xy_model[:, c]) for c in range(2)])
+    early = tau < t_model[0]
+    if early.any():
+        v0 = (xy_model[1] - xy_model[0]) / (t_model[1] - t_model[0])
+        out[early] = xy_model[0] + (tau[early] - t_model[0])[:, None] * v0
+    return out
+
+
+def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, shape: FlightShape, *,
+                       window: float = 1.2, max_gap: float = 0.6, min_sigma: float = 0.02,
+                       start: tuple[float, float] | None = None) -> tuple[float, float, float, float, float]:
+    """Release time and initial heading by aligning a simulated flight with the early track.
+
+    The measured points ``xy`` at clock times ``t`` are modelled as the simulated path turned
+    about the release point by ``delta`` and run with a time shift and a time scale::
+
+        xy(t) = r0 + R(delta) (s(k (t - t_r)) - r0)
+
+    (``s`` the simulated ground path, ``r0 = release_xy``, ``t_r`` the release time, ``k`` the
+    speed ratio). The shape of the early flight (the hyzer/anhyzer curvature, the slowing down)
+    comes from the model, so the heading is not pulled by the curvature like a polynomial's
+    velocity extrapolated to the release. The three parameters are a least-squares fit over the
+    first ``window`` s of valid points; the heading is the simulated one plus ``delta``; the
+    uncertainties are the fit's covariance with the residual scatter (at least ``min_sigma``).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,), s (any clock)
+    xy : ndarray, shape (N, 2), field m (NaN rows ignored)
+    release_xy : ndarray, shape (2,), field m
+    shape : (t_model, xy_model, heading_model)
+        ``t_model`` (M,) s since release (increasing, starting at 0), ``xy_model`` (M, 2) field m,
+        ``heading_model`` rad: the simulated flight and the heading it was simulated with.
+    window : float, s
+    max_gap : float, s
+        The release may precede the first valid point by at most this.
+    min_sigma : float, m
+        Floor of the position scatter used for the covariance.
+    start : (release_time, heading), optional
+        Initial guess (default: :func:`release_from_track`).
+
+    Returns
+    -------
+    release_time, release_time_unc, heading, heading_unc, speed
+        As :func:`release_from_track`.
+
+    Raises
+    ------
+    ValueError
+        Fewer than 4 valid points, or a malformed ``shape``.
+    """
+    from scipy.optimize import least_squares
+
+    t_model, xy_model, heading_model = shape
+    t_model = np.asarray(t_model, dtype=np.float64)
+    xy_model = np.asarray(xy_model, dtype=np.float64)[:, :2]
+    if t_model.ndim != 1 or len(t_model) < 3 or xy_model.shape[0] != len(t_model) or np.any(np.diff(t_model) <= 0):
+        raise ValueError(f"shape: expected increasing times (M,) and positions (M, 2), got {t_model.shape} and "
+                         f"{xy_model.shape}")
+    release_xy = np.asarray(release_xy, dtype=np.float64).reshape(2)
+    valid = np.all(np.isfinite(xy), axis=1) & np.isfinite(t)
+    t, xy = t[valid], xy[valid]
+    if len(t) < 4:
+        raise ValueError(f"release_from_shape: {len(t)} valid points, at least 4 are needed")
+    if start is None:
+        rt0, _, heading0, _, _ = release_from_track(t, xy, release_xy, window=min(window, 1.0), max_gap=max_gap)
+    else:
+        rt0, heading0 = start
+    select = t <= t[0] + window
+    tt, pp = t[select], xy[select]
+    origin = xy_model[0]
+
+    def model(params):
+        delta, t_r, log_k = params
+        tau = np.exp(log_k) * (tt - t_r)
+        rel = _shape_positions(t_model, xy_model, tau) - origin
+        c, s = math.cos(delta), math.sin(delta)
+        return release_xy + np.column_stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]])
+
+    def residual(params):
+        return (model(params) - pp).ravel()
+
+    delta0 = (heading0 - heading_model + math.pi) % (2 * math.pi) - math.pi
+    x0 = np.array([delta0, rt0, 0.0])
+    lower = np.array([-math.pi / 6, t[0] - max_gap, math.log(0.6)])
+    upper = np.array([math.pi / 6, t[0], math.log(1.6)])
+    x0 = np.clip(x0, lower + 1e-9, upper - 1e-9)
+    fit = least_squares(residual, x0, bounds=(lower, upper), loss="soft_l1", f_scale=0.1, x_scale=[0.01, 0.01, 0.02])
+    r = residual(fit.x)
+    dof = max(r.size - 3, 1)
+    sigma = max(math.sqrt(float(r @ r) / dof), min_sigma)
+    # the plain (not robust-weighted) Jacobian, by central differences
+    steps = np.array([1e-5, 1e-5, 1e-5])
+    J = np.column_stack([(residual(fit.x + e) - residual(fit.x - e)) / (2 * e[i])
+                         for i, e in enumerate(np.diag(steps))])
+    try:
+        cov = np.linalg.inv(J.T @ J) * sigma**2
+    except np.linalg.LinAlgError:
+        cov = np.full((3, 3), np.nan)
+    delta, t_r, log_k = map(float, fit.x)
+    heading = (heading_model + delta + math.pi) % (2 * math.pi) - math.pi
+    v0 = (xy_model[1] - xy_model[0]) / (t_model[1] - t_model[0])
+    speed = float(np.exp(log_k) * np.linalg.norm(v0))
+    return t_r, math.sqrt(max(cov[1, 1], 0.0)), heading, math.sqrt(max(cov[0, 0], 0.0)), speed
+
+
 def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings: DroneTrackSettings,
-              release_height: float) -> DronePath:
+              release_height: float, shape: FlightShape | None = None) -> DronePath:
     h_of_tau = _height_function(height, release_height)
     found = path.found
     frames = path.frames
@@ -1152,6 +1286,12 @@ def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings:
             release_time, rt_unc, heading, heading_unc, speed = release_from_track(
                 path.pts, np.where(found[:, None], xy, np.nan), path.release_point,
                 window=settings.release_window, max_gap=settings.max_release_gap)
+            if shape is not None:
+                release_time, rt_unc, heading, heading_unc, speed = release_from_shape(
+                    path.pts, np.where(found[:, None], xy, np.nan), path.release_point, shape,
+                    window=settings.shape_window, max_gap=settings.max_release_gap,
+                    start=(release_time, heading))
+                heading_unc = math.hypot(heading_unc, settings.shape_heading_floor)
         except ValueError as exc:
             message = "; ".join(m for m in (message, f"no release time: {exc}") if m)
             release_time = None
