@@ -716,9 +716,11 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
         try:
             trajectory = simulate(disc, release, wind)
             for _ in range(iterations):
+                # the simulated early flight's shape (curvature, slowing) fixes the heading fit
                 path = path.with_height(ground.ground_map, _parallax_heights(trajectory, path),
-                                        settings=settings.drone, release_height=throw.release_height)
-                update_yaw(path.heading, path.heading_unc, "drone path initial heading")
+                                        settings=settings.drone, release_height=throw.release_height,
+                                        shape=(trajectory.t, trajectory.position[:, :2], trajectory.release.yaw))
+                update_yaw(path.heading, path.heading_unc, "drone path heading aligned with the simulated flight")
                 release, sim_reason = _release_parameters(params, throw, session, release_xy)
                 trajectory = simulate(disc, release, wind)
         except Exception as exc:
