@@ -91,6 +91,32 @@ def test_joint_motion_fit_recovers_speed_pitch_yaw_and_offsets():
     assert 1e-3 < math.sqrt(cov[0, 0]) < 0.3
 
 
+
+def test_ground_camera_alone_gets_depth_and_speed_from_the_true_silhouette_size():
+    """Single camera: depth comes from the apparent size only. Sizes from the real outline seen
+    off axis through the fisheye (the ground camera sees the disc 40-65 deg off axis, where the
+    image scale across the ray exceeds ``f / distance``) must not bias the speed."""
+    rng = np.random.default_rng(8)
+    # as in the renders: just behind and beside the release, looking straight up, image width downrange
+    cam = _camera("ground", (-0.24, 0.27, 0.04), (-0.24, 0.27, 1.0), up=(0, 1, 0))
+    speed, pitch, yaw = 22.0, math.radians(7.0), math.radians(-8.0)
+    v0 = speed * np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
+    p0 = np.array([0.0, 0.05, 1.5])
+    t = np.arange(3, 36) / 240.0
+    pos = p0 + v0 * t[:, None] + 0.5 * GRAVITY * t[:, None] ** 2
+    px = cam.project(pos)
+    ok = np.all(np.isfinite(px), axis=1) & cam.in_image(px, margin=20)
+    normal = normal_from_release(math.radians(10.0), 0.0, pitch, yaw)
+    _, cov = silhouette_moments(projection_jacobian(cam, pos[ok]), normal, 0.211)
+    major = moments_to_ellipse(cov)[0][:, 0] * (1 + rng.normal(0, 0.01, ok.sum()))
+    track = CameraTrackData(cam, t[ok] + 0.5, px[ok] + rng.normal(0, 0.2, (ok.sum(), 2)), np.full(ok.sum(), 0.2),
+                            major, 0.5 + rng.normal(0, 1 / 240), 4 / 240)
+    fit = fit_motion([track])
+    values, cov_fit = fit.derived()
+    assert fit.ok
+    assert abs(values[0] - speed) < 0.03 * speed
+
+
 def test_attitude_fit_from_predicted_silhouettes():
     rng = np.random.default_rng(3)
     rig = _rig()

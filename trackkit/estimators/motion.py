@@ -14,7 +14,8 @@ videos) instead.
 
 Residuals are reprojection errors of the detected silhouette centroids (pixels, through each
 camera's full lens model) over each detection's expected noise, plus the apparent size
-(major semi-axis of the area moments against ``R f / distance``) at a low weight: the only
+(major semi-axis of the area moments against ``R`` times the lens's largest scale across the
+line of sight, :func:`_major_scale`) at a low weight: the only
 depth information a single camera has. The result's covariance is ``(J^T J)^-1`` scaled by
 the reduced chi-square (never below 1).
 """
@@ -191,9 +192,7 @@ def fit_motion(tracks: list[CameraTrackData], *, release_height: float = 1.5,
             if size_weight > 0 and len(tracks) == 1:
                 ok = np.isfinite(tr.major)
                 if np.any(ok):
-                    dist = np.linalg.norm(pos[ok] - tr.camera.center, axis=1)
-                    f = float(tr.camera.K[0, 0])
-                    pred = radius * f / dist
+                    pred = radius * _major_scale(tr.camera, pos[ok])
                     out.append(size_weight * (tr.major[ok] - pred) / (0.05 * pred + 0.3))
             out.append(np.array([(x[9 + k] - tr.tau0) / tr.tau_sigma]))
         # a ~ gravity + aerodynamic acceleration (|drag|, |lift| up to ~30 m/s^2)
@@ -251,6 +250,32 @@ def fit_motion(tracks: list[CameraTrackData], *, release_height: float = 1.5,
     return MotionFit(x[0:3].copy(), x[3:6].copy(), x[6:9].copy(),
                      {n: float(x[9 + k]) for k, n in enumerate(names)}, cov, rms, chi2, used, ok, message,
                      nrms, shift)
+
+
+def _major_scale(camera, points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Largest image scale (pixels per m) of a length across the line of sight at each point.
+
+    The disc's diameter perpendicular to the line of sight projects to the silhouette's major
+    axis whatever the attitude. ``f / distance`` is that scale only on the optical axis: off
+    axis the lens stretches it (a fisheye's tangential scale ``f theta / sin theta``; the ground
+    camera sees the disc 40-65 deg off axis and measured it 10-15 % larger than ``f / distance``,
+    which biased single-camera depths and speeds low by ~2 m/s). The largest singular value of
+    the projection Jacobian restricted to the plane across the ray includes that.
+
+    Parameters
+    ----------
+    camera : calibration.Camera
+    points : ndarray, shape (N, 3), field m
+
+    Returns
+    -------
+    ndarray, shape (N,), pixels per m
+    """
+    jac = projection_jacobian(camera, points)
+    ray = points - camera.center
+    ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+    across = np.eye(3)[None] - ray[:, :, None] * ray[:, None, :]
+    return np.linalg.svd(jac @ across, compute_uv=False)[:, 0]
 
 
 def apparent_major(covariance: NDArray[np.float64]) -> NDArray[np.float64]:
