@@ -115,7 +115,9 @@ def test_settled_run_is_asked_to_stop_early(tmp_path):
     sweep = aero.write_case(tmp_path / "e.stl", tmp_path / "s", preset=preset, alphas=[0])
     result = aero.run_sweeps(sweep, settings=aero.RunSettings(nice=19, poll=0.5))[sweep.root][0]
     assert result.status == "converged", result.message
-    assert 40 <= result.iterations < 130  # stopped on the coefficients, not SIMPLE's residual controls
+    assert 40 <= result.iterations < 400
+    log = (sweep.case_dir(0) / "log.simpleFoam").read_text()
+    assert "SIMPLE solution converged" not in log  # stopped on the coefficients, not on SIMPLE's residuals
     control = (sweep.case_dir(0) / "system" / "controlDict").read_text()
     assert "stopAt          writeNow;" in control
     assert (sweep.case_dir(0) / str(result.iterations)).is_dir()  # it wrote before stopping

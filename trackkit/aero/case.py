@@ -439,6 +439,8 @@ writeCompression off;
 timeFormat      general;
 timePrecision   8;
 runTimeModifiable true;  // the runner sets stopAt writeNow once the coefficients settle
+// The runner replaces controlDict atomically on this machine: no clock skew to wait for.
+OptimisationSwitches {{ fileModificationSkew 0; }}
 
 functions
 {{
