@@ -170,3 +170,44 @@ def test_overlays_for_the_review(broken_throws):
     back = m.cameras["back"]
     if back.status == "ok" and m.parameters["roll_deg"].ok:
         assert np.asarray(back.overlays["roll_line"]).shape == (2, 2)
+
+
+def _silhouette_data(cameras, roll, nose, pitch, yaw, rng):
+    from trackkit.estimators.attitude import AttitudeData
+    from trackkit.estimators.geometry import normal_from_release, projection_jacobian, silhouette_moments
+    normal = normal_from_release(roll, nose, pitch, yaw)
+    v = 24 * np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
+    data = []
+    for cam in cameras:
+        t = np.arange(3, 30) / 240.0
+        pos = np.array([0, 0, 1.5]) + v * t[:, None]
+        px = cam.project(pos)
+        ok = np.all(np.isfinite(px), axis=1) & cam.in_image(px, margin=20)
+        _, cov = silhouette_moments(projection_jacobian(cam, pos[ok]), normal, 0.211)
+        cov = cov * (1 + rng.normal(0, 0.003, (ok.sum(), 1, 1)))
+        data.append(AttitudeData(cam, pos[ok], np.zeros((ok.sum(), 2)), cov))
+    return data
+
+
+def test_an_unresolved_two_fold_attitude_ambiguity_leaves_the_value_missing():
+    """The back camera alone cannot tell a nose tilted toward it from one tilted away: the other
+    minimum fits alike and the nose is missing with that reason; with all three cameras the
+    other minimum is excluded and the values are kept."""
+    from trackkit.estimators.attitude import fit_attitude
+    from trackkit.release import AMBIGUITY_DELTA_CHI2, Measured, _ambiguity_reasons
+    rng = np.random.default_rng(4)
+    rig = _rig()
+    roll, nose, pitch, yaw = np.radians([-6.0, 4.0, 10.0, -5.0])
+    alone = fit_attitude(_silhouette_data([rig["back"]], roll, nose, pitch, yaw, rng), pitch, yaw)
+    assert alone.alternative is not None and alone.alternative[2] < AMBIGUITY_DELTA_CHI2
+    assert abs(math.degrees(alone.alternative[1] - alone.nose)) > 5.0
+    params = {"roll_deg": Measured("roll_deg", math.degrees(alone.roll), 1.0),
+              "nose_deg": Measured("nose_deg", math.degrees(alone.nose), 1.0)}
+    reasons = _ambiguity_reasons(params, alone.alternative, alone.used)
+    assert "nose_deg" in reasons and "ambiguity" in reasons["nose_deg"] and "back" in reasons["nose_deg"]
+    joint = fit_attitude(_silhouette_data(list(rig.values()), roll, nose, pitch, yaw, rng), pitch, yaw)
+    assert abs(math.degrees(joint.nose - nose)) < 1.0
+    assert joint.alternative is None or joint.alternative[2] >= AMBIGUITY_DELTA_CHI2
+    params = {"roll_deg": Measured("roll_deg", math.degrees(joint.roll), 1.0),
+              "nose_deg": Measured("nose_deg", math.degrees(joint.nose), 1.0)}
+    assert _ambiguity_reasons(params, joint.alternative, joint.used) == {}

@@ -369,6 +369,13 @@ def _gated_motion(tracks: list, release_height: float, diameter: float):
                 "noise (a wrong track?)"))
     return motion, dropped, readmitted
 
+#: The attitude's two-fold ambiguity counts as resolved when the other minimum of the cost fits
+#: worse by at least this much (delta chi-square, residuals scaled by the fit's reduced chi-square
+#: when above 1). One camera seen alone cannot tell a normal tilted toward it from one tilted away
+#: (delta chi-square 0.3-0.4 on the rendered throws, the two nose values 20 deg apart); a parameter
+#: whose two solutions differ by more than its uncertainty is then missing, not a guess.
+AMBIGUITY_DELTA_CHI2 = 9.0
+
 #: Spin per release speed assumed for the precession correction when the spin is not measured,
 #: rad/s per m/s (the middle of the study's 4.5-6; the roll rate scales as 1 / spin).
 NOMINAL_SPIN_PER_SPEED = 5.25
@@ -386,6 +393,37 @@ def _plausible_attitude(attitude):
             return dataclasses.replace(attitude, ok=False, message=(
                 f"implausible attitude fit ({name} {value:.1f} outside {lo:g}..{hi:g})"))
     return attitude
+
+
+def _ambiguity_reasons(params: dict, alternative, used: dict) -> dict:
+    """Reasons to leave out roll/nose when the attitude's two-fold ambiguity is not resolved.
+
+    Parameters
+    ----------
+    params : dict of str to Measured
+        With the measured ``roll_deg`` and ``nose_deg``.
+    alternative : tuple (roll, nose, delta_chi2) or None
+        :attr:`trackkit.estimators.attitude.AttitudeFit.alternative` of the grid-started fit, rad.
+    used : dict of str to int
+        Cameras and detections of the fit.
+
+    Returns
+    -------
+    dict of str to str
+        Parameter name -> reason, for each parameter whose other solution fits almost as well
+        (:data:`AMBIGUITY_DELTA_CHI2`) and lies outside its uncertainty.
+    """
+    if alternative is None or not alternative[2] < AMBIGUITY_DELTA_CHI2:
+        return {}
+    alt = {"roll_deg": math.degrees(alternative[0]), "nose_deg": math.degrees(alternative[1])}
+    out = {}
+    for name, value in alt.items():
+        m = params[name]
+        if m.ok and abs(value - m.value) > m.uncertainty:
+            out[name] = (f"two-fold attitude ambiguity not resolved ({', '.join(used)} only): "
+                         f"{name} {m.value:.1f} and {value:.1f} fit alike (delta chi2 {alternative[2]:.2f} < "
+                         f"{AMBIGUITY_DELTA_CHI2:g})")
+    return out
 
 
 def _precession_refit(data, times, attitude, values, spin_rate, spin_direction, release_position, diameter,
@@ -538,6 +576,7 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
 
     # ------------------------------------------------------------------ attitude
     attitude = None
+    alternative = None  # the other minimum of the first (grid-started) attitude fit
     if motion is not None and motion.ok:
         data, times = [], []
         for tr in tracks:
@@ -554,6 +593,7 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
         # first with the normal held at its release value (the spin fit needs a plane; the
         # silhouettes' mean normal serves it), then corrected for the precession after the spin
         attitude = _plausible_attitude(fit_attitude(data, values[1], values[2], diameter=diameter))
+        alternative = attitude.alternative
 
     # ------------------------------------------------------------------ spin
     spin_direction = 0
@@ -626,6 +666,9 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
                 prov += "; cameras combined"
             params["roll_deg"] = _measured("roll_deg", math.degrees(attitude.roll), math.degrees(math.sqrt(total[0, 0])), prov)
             params["nose_deg"] = _measured("nose_deg", math.degrees(attitude.nose), math.degrees(math.sqrt(total[1, 1])), prov)
+            for name, reason in _ambiguity_reasons(params, alternative, attitude.used).items():
+                log.info("throw %s: %s %s", throw, name, reason)
+                params[name] = _missing(name, reason)
     for name in ("roll_deg", "nose_deg"):
         if name not in params:
             reason = ("needs the motion fit (pitch, yaw, disc positions)" if motion is None or not motion.ok

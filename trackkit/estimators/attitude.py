@@ -73,6 +73,11 @@ class AttitudeFit:
         Fitted boundary offset (px) and exposure (s) per camera.
     ok : bool
     message : str
+    alternative : tuple of (float, float, float), optional
+        The best other minimum of the cost, at least 20 deg away in (roll, nose) (the two-fold
+        ambiguity of a view): ``(roll, nose, delta_chi2)``, rad, with ``delta_chi2`` its sum of
+        squared residuals above the solution's over ``max(chi2, 1)``; None when no other
+        minimum was refined (given ``starts``, or a grid with a single basin).
     """
 
     roll: float
@@ -84,6 +89,7 @@ class AttitudeFit:
     blur: dict
     ok: bool
     message: str = ""
+    alternative: tuple | None = None
 
 
 def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter: float = 0.211,
@@ -165,19 +171,20 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
         order = np.argsort(costs)
         chosen = [grid[order[0]]]
         for i in order[1:]:
+            # the best grid point of another basin is always refined: whether that minimum is
+            # excluded (the ambiguity resolved) is reported in ``alternative``
             if all(math.hypot(grid[i][0] - c[0], grid[i][1] - c[1]) > math.radians(20) for c in chosen):
-                if costs[i] < 4.0 * costs[order[0]] + 1e-9:
-                    chosen.append(grid[i])
+                chosen.append(grid[i])
                 break
         starts = tuple(chosen)
-    best = None
+    solutions = []
     for s in starts:
         x0 = np.concatenate([s, nuisance0])
         x0 = np.clip(x0, lower + 1e-9, upper - 1e-9)
-        sol = least_squares(residuals, x0, bounds=(lower, upper), method="trf", x_scale="jac", max_nfev=100)
-        if best is None or sol.cost < best.cost:
-            best = sol
-    sol = best
+        solutions.append(least_squares(residuals, x0, bounds=(lower, upper), method="trf", x_scale="jac",
+                                       max_nfev=100))
+    solutions.sort(key=lambda sol: sol.cost)
+    sol = solutions[0]
     r = sol.fun
     dof = max(r.size - sol.x.size, 1)
     chi2 = float(r @ r / dof)
@@ -187,8 +194,14 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
     used = {d.camera.name: int(len(d.positions)) for d in data}
     blur = {d.camera.name: (float(sol.x[2 + 2 * k]), float(sol.x[3 + 2 * k])) for k, d in enumerate(data)}
     ok = bool(np.all(np.isfinite(cov)) and abs(sol.x[0]) < 1.45 and abs(sol.x[1]) < 1.45)
+    alternative = None
+    others = [o for o in solutions[1:]
+              if math.hypot(o.x[0] - sol.x[0], o.x[1] - sol.x[1]) > math.radians(20) / 2]
+    if others:
+        o = others[0]
+        alternative = (float(o.x[0]), float(o.x[1]), float(2 * (o.cost - sol.cost) / max(chi2, 1.0)))
     return AttitudeFit(float(sol.x[0]), float(sol.x[1]), cov, normal, chi2, used, blur, ok,
-                       "" if ok else "attitude fit at its bounds")
+                       "" if ok else "attitude fit at its bounds", alternative)
 
 
 def rotation_between(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
