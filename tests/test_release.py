@@ -51,6 +51,33 @@ def test_a_camera_tracking_a_wrong_blob_is_left_out_with_a_reason():
     assert all(motion.normalized_rms[n] < MAX_NORMALIZED_RMS for n in motion.used)
 
 
+
+def test_a_joint_fit_broken_by_wrong_tracks_falls_back_to_the_consistent_camera():
+    """Two cameras follow nearly still blobs (the fit of all three fails: speed ~0): the
+    largest consistent, plausible subset (the side camera alone, depth from its apparent size)
+    is kept and the other two are reported as wrong tracks."""
+    from trackkit.estimators.motion import _major_scale
+    rng = np.random.default_rng(14)
+    speed, p0, v0, taus = _truth_motion(rng)
+    a = GRAVITY + [-4.0, 0, 5.0]
+    tracks = _synthetic_tracks(_rig(), p0, v0, a, taus, rng)
+    side = tracks[1]
+    t = side.pts - taus["side"]
+    pos = p0 + v0 * t[:, None] + 0.5 * a * t[:, None] ** 2
+    tracks[1] = CameraTrackData(side.camera, side.pts, side.centre, side.sigma, 0.211 / 2 * _major_scale(side.camera, pos),
+                                side.tau0, side.tau_sigma)
+    for k in (0, 2):
+        tr = tracks[k]
+        n = len(tr.pts)
+        still = tr.centre[0] + rng.normal(0, 0.3, (n, 2)) + np.column_stack([np.linspace(0, 3, n), np.zeros(n)])
+        tracks[k] = CameraTrackData(tr.camera, tr.pts, still, tr.sigma, tr.major, tr.tau0, tr.tau_sigma)
+    motion, dropped, readmitted = _gated_motion(tracks, 1.5, 0.211)
+    assert motion.ok and not readmitted and set(motion.used) == {"side"}
+    assert set(dropped) == {"back", "ground"} and all("wrong track" in why for why in dropped.values())
+    values, cov = motion.derived()
+    assert abs(values[0] - speed) < 3 * math.sqrt(cov[0, 0])
+
+
 def test_consistent_cameras_are_all_kept():
     rng = np.random.default_rng(12)
     _, p0, v0, taus = _truth_motion(rng)

@@ -27,6 +27,7 @@ calibration, unreadable video) leaves that value NaN with a reason and never sto
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import logging
 import math
 import os
@@ -323,6 +324,31 @@ def _gated_motion(tracks: list, release_height: float, diameter: float):
     if not tracks:
         return None, dropped, readmitted
     motion = fit_motion(tracks, release_height=release_height, diameter=diameter)
+    if not motion.ok and len(tracks) > 1:
+        # a wrong track (another blob) can make the joint fit itself fail: the largest subset of
+        # cameras whose fit succeeds, is physically plausible and consistent wins (ties: the
+        # least inconsistent); the cameras left out are reported
+        options = []
+        for size in range(len(tracks) - 1, 0, -1):
+            for subset in itertools.combinations(tracks, size):
+                fit = fit_motion(list(subset), release_height=release_height, diameter=diameter)
+                if not fit.ok or _implausible_motion(fit, fit.derived()[0]):
+                    continue
+                worst = max(_camera_badness(fit).values()) if size > 1 else (
+                    fit.normalized_rms[subset[0].camera.name] / MAX_NORMALIZED_RMS)
+                if worst <= 1.0:
+                    options.append((-size, worst, list(subset), fit))
+            if options:
+                break
+        if options:
+            options.sort(key=lambda o: o[:2])
+            _, _, kept, fit = options[0]
+            for tr in tracks:
+                if all(tr is not k for k in kept):
+                    dropped[tr.camera.name] = (f"the joint motion fit failed with it ({motion.message}) and "
+                                               "succeeds without it: a wrong track")
+                    log.info("motion fit: camera %s left out: %s", tr.camera.name, dropped[tr.camera.name])
+            tracks, motion = kept, fit
     while motion.ok and len(tracks) > 1:
         bad = _camera_badness(motion)
         failing = [n for n in bad if bad[n] > 1.0]
