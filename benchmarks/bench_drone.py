@@ -17,7 +17,9 @@ true release except the yaw (the drone's own quadratic heading) under the sessio
 wind (not the throw's true wind), so the shape carries the wind error but not the near cameras'
 errors (docs/process.md gives the sensitivity to those). Errors: path RMS against the true path
 at the same time since release (each on its own release-time estimate), landing point, initial
-heading (yaw, with its 1-sigma ``yaw_unc_deg``) and release time. Prints one JSON object.
+heading (yaw, with its 1-sigma ``yaw_unc_deg``) and release time. A throw whose landing the tracker
+did not see (``landed`` False: lost or left the image) has ``landing_m`` null and counts in
+``landing_not_seen``, not in the landing mean. Prints one JSON object.
 """
 
 from __future__ import annotations
@@ -51,16 +53,19 @@ def _errors(path, truth: pd.DataFrame, true_yaw: float, true_release: float) -> 
     tx, ty = np.interp(tau, truth["t"], truth["x"]), np.interp(tau, truth["t"], truth["y"])
     distance = np.hypot(path.xy[valid, 0] - tx, path.xy[valid, 1] - ty)
     landing = truth[["x", "y"]].to_numpy()[-1]
+    # no landing error where the tracker says it did not see the landing (landing_point is NaN)
+    landing_m = float(np.hypot(*(path.landing_point - landing))) if path.landed else None
     return {
         "path_rms_m": float(np.sqrt(np.mean(distance**2))),
         "path_max_m": float(distance.max()),
-        "landing_m": float(np.hypot(*(path.landing_point - landing))),
+        "landing_m": landing_m,
         "yaw_deg": float((math.degrees(path.heading) - true_yaw + 180) % 360 - 180),
         "yaw_unc_deg": float(math.degrees(path.heading_unc)),
         "release_time_ms": 1000.0 * (path.release_time - true_release),
         "found_fraction": float(path.found.mean()),
         "landed": bool(path.landed),
         "status": path.status,
+        "message": path.message,
     }
 
 
@@ -150,9 +155,12 @@ def main(argv=None) -> int:
             summary[mode] = {
                 "throws": len(rows),
                 "path_rms_m_mean": float(np.mean([r["path_rms_m"] for r in rows])),
-                "landing_m_mean": float(np.mean([r["landing_m"] for r in rows])),
+                "landing_m_mean": (float(np.mean(seen)) if (seen := [r["landing_m"] for r in rows
+                                                                       if r["landing_m"] is not None]) else None),
+                "landing_not_seen": int(sum(r["landing_m"] is None for r in rows)),
                 "yaw_deg_abs_mean": float(np.mean([abs(r["yaw_deg"]) for r in rows])),
-                "within_targets": {k: int(sum(abs(r[k]) <= v for r in rows)) for k, v in TARGETS.items()},
+                "within_targets": {k: int(sum(r[k] is not None and abs(r[k]) <= v for r in rows))
+                                   for k, v in TARGETS.items()},
                 # share of throws whose yaw error is within 1 and 2 sigma of the reported uncertainty
                 "yaw_coverage_1sigma": float(np.mean([abs(r["yaw_deg"]) <= r["yaw_unc_deg"] for r in rows])),
                 "yaw_coverage_2sigma": float(np.mean([abs(r["yaw_deg"]) <= 2 * r["yaw_unc_deg"] for r in rows])),

@@ -310,3 +310,44 @@ def test_single_pass_equals_two_passes_and_tees_a_review_copy(tmp_path, clip):
     copied = read_timestamps(copy) + info.start_time
     assert copied[0] <= max(two.pts[0] - 1.1, 0.0) + 1e-6 and copied[-1] >= min(two.pts[-1] + 1.0 - 1 / FPS, pts[-1]) - 1e-6
     np.testing.assert_allclose(np.diff(copied), 1 / FPS, atol=1e-6)
+
+
+def _landing_frame(truth, release_time, pts) -> int:
+    return int(np.searchsorted(pts, release_time + truth.flight_time))
+
+
+def test_finds_the_landing_of_a_disc_lost_late_in_the_flight(clip):
+    # the disc is invisible over the last 0.6 s of its flight (longer than max_missed) and
+    # plain again on the grass: the landing is found against the frames of the last detection
+    _, pts, _, truth, release_time = clip
+    landing = _landing_frame(truth, release_time, pts)
+    hide = (landing - 18, landing)
+    images, pts, cameras, truth, release_time = make_clip(0, hide=hide)
+    ground_map = ground_map_of(cameras)
+    path = track_drone_path((images, pts), ground_map, height=(truth.t, truth.position[:, 2]))
+    assert path.landed and "lost in flight" in path.message
+    assert abs(int(path.frames[-1]) - landing) <= 1
+    assert path.t[-1] == pytest.approx(truth.flight_time, abs=1.5 / FPS)
+    assert np.linalg.norm(path.landing_point - truth.landing_point) < 0.3
+    # the unseen stretch is not bridged by a straight line
+    gap = (path.frames >= hide[0]) & (path.frames < landing - 1)
+    assert gap.sum() >= 15 and not path.found[gap].any() and np.isnan(path.xy[gap]).all()
+    seen = np.isfinite(path.xy[:, 0])
+    error = np.linalg.norm(path.xy[seen] - _truth_at(truth, path.t[seen])[:, :2], axis=1)
+    assert float(np.sqrt(np.mean(error**2))) < 0.2
+
+
+def test_a_landing_not_seen_is_reported_not_invented(clip):
+    # the disc vanishes for good 0.6 s before landing (never seen on the grass either)
+    _, pts, _, truth, release_time = clip
+    landing = _landing_frame(truth, release_time, pts)
+    images, pts, cameras, truth, release_time = make_clip(0, hide=(landing - 18, len(pts)))
+    ground_map = ground_map_of(cameras)
+    path = track_drone_path((images, pts), ground_map, height=(truth.t, truth.position[:, 2]))
+    assert path.ok and not path.landed
+    assert "landing not seen" in path.message and "lost after frame" in path.message
+    assert np.isnan(path.landing_point).all()
+    # the path is cut at the last detection, which is on the true path
+    assert path.found[-1] and int(path.frames[-1]) < landing - 17
+    last = np.linalg.norm(path.xy[-1] - _truth_at(truth, path.t[-1:])[0, :2])
+    assert last < 0.3

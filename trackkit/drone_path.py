@@ -129,6 +129,15 @@ class DroneTrackSettings:
         Frames of the local quadratic smoother of the mapped path (odd; 1 = no smoothing).
     max_fill : int
         Longest run of frames without a detection that is interpolated; longer gaps stay NaN.
+    landing_search : float
+        s after the last in-flight detection during which a disc that was lost in flight (too
+        faint against the grass, e.g. edge-on late in the flight) is looked for where it landed.
+    landing_frames : int
+        Frames a stationary candidate must be seen in (against the frames of the last detection)
+        before it is taken as the landed disc.
+    landing_spread : float
+        Half-width of the landing search corridor per unit of its length (the fade and the
+        turn move the disc sideways from the straight extrapolation).
     """
 
     disc_diameter: float = 0.211
@@ -155,6 +164,9 @@ class DroneTrackSettings:
     shape_heading_floor: float = math.radians(0.3)
     smooth_window: int = 5
     max_fill: int = 6
+    landing_search: float = 2.0
+    landing_frames: int = 4
+    landing_spread: float = 0.3
 
     def __post_init__(self) -> None:
         if not self.reference_offsets or min(self.reference_offsets) < 1:
@@ -207,7 +219,8 @@ class DronePath:
     release_point : ndarray, shape (2,)
         Field m, where the release was placed (the extrapolation target).
     landed : bool
-        True if the track ended because the disc stopped, False if it was lost or left the clip.
+        True if the track ended because the disc stopped, False if it was lost or left the clip
+        (then ``message`` says where, and there is no :attr:`landing_point`).
     """
 
     t: np.ndarray
@@ -234,8 +247,9 @@ class DronePath:
 
     @property
     def landing_point(self) -> np.ndarray:
-        """(2,) field m: the last point of the path (NaN if empty)."""
-        return self.xy[-1].copy() if len(self.xy) else np.full(2, np.nan)
+        """(2,) field m: where the disc stopped, the last point of the path; NaN when the
+        drone did not see it land (lost, left the image, clip ended: ``landed`` is False)."""
+        return self.xy[-1].copy() if len(self.xy) and self.landed else np.full(2, np.nan)
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -522,14 +536,19 @@ _LUMA = np.array([0.114, 0.587, 0.299], np.float32)  # BGR -> luma (BT.601)
 def _score_roi(image: np.ndarray, buffer: dict[int, np.ndarray], warp: _Warp, k: int, roi,
                settings) -> tuple[np.ndarray, np.ndarray] | None:
     """(score, signed luma change) of a region of frame k against the earlier frames."""
+    references = {k - d: buffer[k - d] for d in sorted(settings.reference_offsets) if (k - d) in buffer}
+    return _score_against(image, references, warp, k, roi, settings)
+
+
+def _score_against(image: np.ndarray, references: dict[int, np.ndarray], warp: _Warp, k: int, roi,
+                   settings) -> tuple[np.ndarray, np.ndarray] | None:
+    """(score, signed luma change) of a region of frame k against the given frames (the
+    minimum over them; the luma change against the first)."""
     x0, y0, x1, y1 = roi
     current = image[y0:y1, x0:x1]
     score = luma = None
-    for d in sorted(settings.reference_offsets):
-        reference = buffer.get(k - d)
-        if reference is None:
-            continue
-        patch = warp.patch(reference, k, k - d, roi)
+    for r, reference in references.items():
+        patch = warp.patch(reference, k, r, roi)
         if patch is None:
             continue
         s = residual_score(current, patch, shadow_factor_min=settings.shadow_factor_min)
@@ -750,6 +769,12 @@ class _DiscTracker:
         self.end_reason = ""
         self.landed = False
         self.frames_seen = 0
+        # landing search (after a miss): the frames of the last detection as fixed background,
+        # the stationary candidates seen against them, and whether the flight track is lost
+        self.anchor: dict[int, np.ndarray] = {}
+        self.candidates: list[dict] = []
+        self.lost = False
+        self.note = ""
         self.done = False
 
     @property
@@ -781,12 +806,24 @@ class _DiscTracker:
                 if self.confirmed is not None:
                     self.track = [(f, p, px) for f, p, px in self.confirmed]
                     self.missed = 0
+                    self._set_anchor(k, image)
+            elif self.lost:
+                # the flight track is lost: only the landed disc is looked for
+                self.track.append((k, pts, None))
+                if self._landing_step(k, pts, image):
+                    return False
+                if pts - _last_found(self.track)[1] > settings.landing_search:
+                    self.end_reason += f"; no landed disc found within {settings.landing_search:g} s"
+                    self.done = True
+                    return False
             else:
                 track = self.track
                 status = _track_step(image, buffer, self.warp, ground_map, k, pts, track, self.missed, self.size,
                                      settings, self.weak, k in self.weak, self.release_xy)
                 if status == "found":
                     self.missed = 0
+                    self.candidates = []
+                    self._set_anchor(k, image)
                     stop = _stopped(track, ground_map, settings)
                     if stop is not None:
                         self.landed = True
@@ -795,11 +832,13 @@ class _DiscTracker:
                         return False
                 elif status == "missed":
                     self.missed += 1
-                    if self.missed > settings.max_missed:
-                        self.end_reason = (f"disc lost after frame {_last_found(track)[0]} "
-                                           f"(not seen for {self.missed} frames)")
-                        self.done = True
+                    if self._landing_step(k, pts, image):
                         return False
+                    if self.missed > settings.max_missed:
+                        last = _last_found(track)
+                        self.end_reason = f"disc lost after frame {last[0]} (not seen for {self.missed} frames)"
+                        logger.debug("%s: %s; looking for the landed disc", self.label, self.end_reason)
+                        self.lost = True
                 else:  # left the image
                     self.end_reason = f"disc left the image after frame {_last_found(track)[0]}"
                     self.done = True
@@ -808,6 +847,99 @@ class _DiscTracker:
         self.order.append(k)
         while self.order and self.order[0] < k - self.keep:
             buffer.pop(self.order.popleft(), None)
+        return True
+
+    def _set_anchor(self, k: int, image: np.ndarray) -> None:
+        """Keep frame k (the disc detected) and its references as the landing search's background."""
+        self.anchor = {k: image}
+        self.anchor.update({k - d: self.buffer[k - d] for d in sorted(self.settings.reference_offsets)
+                            if (k - d) in self.buffer})
+
+    def _landing_step(self, k: int, pts: float, image: np.ndarray) -> bool:
+        """Look for the landed disc in frame k after the flight track missed it; True once found.
+
+        A disc too faint to follow in flight (edge-on, the grass' brightness) is often plain again
+        once it lies on the grass, but the tracker's rolling background (``k - d``) absorbs a
+        stationary disc within a few frames. Here the background is fixed: the frames of the last
+        detection (the minimum over them removes the disc's own ghosts), so a landed disc scores
+        in every later frame. Candidates are blobs in a corridor along the straight extrapolation
+        of the last detections (length: the last speed times the time since, +15 %; half-width
+        ``landing_spread`` of the distance along it); one seen at the same ground point in
+        ``landing_frames`` frames is the landed disc, and the first frame it was seen in is the
+        landing.
+        """
+        settings, ground_map, track = self.settings, self.ground_map, self.track
+        found = [(f, p, px) for f, p, px in track if px is not None]
+        strong = [entry for entry in found if entry[0] not in self.weak]
+        model = (strong if len(strong) >= 3 else found)[-settings.model_points:]
+        if len(model) < 3 or len(self.anchor) < 2 or self.size is None:
+            return False
+        times = np.array([p for _, p, _ in model])
+        points = np.array([px for _, _, px in model])
+        velocity = np.polyfit(times - times[-1], points, 1)[0]  # px/s
+        last_pts, last_px = found[-1][1], found[-1][2]
+        elapsed = min(pts - last_pts, settings.landing_search)
+        reach = last_px + 1.15 * velocity * elapsed
+        length = float(np.linalg.norm(reach - last_px))
+        scale = _pixel_scale(ground_map, k, last_px)
+        margin = settings.gate_m / scale + 3.0
+        half = settings.landing_spread * length + margin
+        lo, hi = np.minimum(last_px, reach) - half, np.maximum(last_px, reach) + half
+        roi = _clip_roi((lo + hi) / 2, float(np.max(hi - lo)) / 2, self.size)
+        if roi is None:
+            return False
+        scored = _score_against(image, self.anchor, self.warp, k, roi, settings)
+        if scored is None:
+            return False
+        score, luma = scored
+        threshold, floor = _robust_threshold(score, settings)
+        disc_area = math.pi * (settings.disc_diameter / 2 / scale) ** 2
+        blobs = detect_blobs(score, threshold, origin=(roi[0], roi[1]), min_area=1,
+                             max_area=int(12 * disc_area + 30), luma=luma, floor=floor)[:20]
+        direction = (reach - last_px) / max(length, 1e-9)
+        match_m = max(settings.outlier_m, 1.5 * scale)
+        seen = []
+        for blob in blobs:
+            offset = blob.centre - last_px
+            along = float(offset @ direction)
+            across = abs(float(direction[0] * offset[1] - direction[1] * offset[0]))
+            if not (-margin <= along <= length + margin and across <= settings.landing_spread * max(along, 0) + margin):
+                continue
+            xy = ground_map.pixel_to_field(k, blob.centre[None], 0.0)[0]
+            if np.linalg.norm(xy - self.release_xy) <= settings.thrower_radius:
+                continue
+            match = min(self.candidates, key=lambda c: float(np.linalg.norm(c["xy"] - xy)), default=None)
+            if match is not None and np.linalg.norm(match["xy"] - xy) <= match_m and match["last"] != k:
+                match["points"].append(xy)
+                match["xy"] = np.mean(match["points"], axis=0)
+                match["last"] = k
+            else:
+                match = {"first": k, "first_pts": pts, "xy": xy, "points": [xy], "last": k}
+                self.candidates.append(match)
+            seen.append(match)
+        # a landed disc stays visible against the fixed background; a candidate missed twice is not it
+        self.candidates = [c for c in self.candidates if k - c["last"] <= 2]
+        confirmed = [c for c in self.candidates if len(c["points"]) >= settings.landing_frames]
+        if not confirmed:
+            return False
+        best = min(confirmed, key=lambda c: (c["first"], -len(c["points"])))
+        first = best["first"]
+        last_frame = found[-1][0]
+        # the last detection already on the landing spot: the disc stopped there
+        if np.linalg.norm(ground_map.pixel_to_field(last_frame, last_px[None], 0.0)[0] - best["xy"]) <= match_m:
+            first = last_frame
+        index = next(i for i, (f, _, _) in enumerate(track) if f == first)
+        pixel = ground_map.field_to_pixel(first, best["xy"][None])[0]
+        track[index] = (first, track[index][1], pixel)
+        del track[index + 1:]
+        if first > last_frame + 1:
+            self.note = (f"landing found at frame {first} after the disc was lost in flight after frame "
+                         f"{last_frame} (frames {last_frame + 1}..{first - 1} not tracked)")
+        else:
+            self.note = f"landing found at frame {first} against the frames of the last detection"
+        logger.debug("%s: %s", self.label, self.note)
+        self.landed = True
+        self.done = True
         return True
 
     def decoding_failed(self, exc: Exception) -> bool:
@@ -847,7 +979,12 @@ class _DiscTracker:
                              int((found & ~cleaned).sum()), frames[found & ~cleaned].tolist())
             pixels[~cleaned] = np.nan
             found = cleaned
-        message = "" if landed else (self.end_reason or "the clip ended before the disc stopped")
+        if landed:
+            message = self.note
+        else:
+            message = (self.end_reason or "the clip ended before the disc stopped") + ": landing not seen"
+            message += f" (track cut at frame {_last_found(track)[0]})" if track else ""
+
         if weak_note:
             message = "; ".join(m for m in (message, weak_note) if m)
         path = DronePath(t=np.full(len(frames), np.nan), xy=np.full((len(frames), 2), np.nan), pixels=pixels,
