@@ -240,8 +240,13 @@ def fit_motion(tracks: list[CameraTrackData], *, release_height: float = 1.5,
     for k, tr in enumerate(tracks):
         px = tr.camera.project(model(x, tr, k))
         res = px - tr.centre
-        rms[tr.camera.name] = float(np.sqrt(np.mean(np.sum(res ** 2, axis=1))))
-        nrms[tr.camera.name] = float(np.sqrt(np.mean(np.sum((res / tr.sigma[:, None]) ** 2, axis=1) / 2)))
+        if len(tr.pts) == 0:
+            # every detection rejected as an outlier of the first stage: nothing agrees with the
+            # others (inf fails the callers' consistency gate)
+            rms[tr.camera.name] = nrms[tr.camera.name] = math.inf
+        else:
+            rms[tr.camera.name] = float(np.sqrt(np.mean(np.sum(res ** 2, axis=1))))
+            nrms[tr.camera.name] = float(np.sqrt(np.mean(np.sum((res / tr.sigma[:, None]) ** 2, axis=1) / 2)))
         shift[tr.camera.name] = float((x[9 + k] - tr.tau0) / tr.tau_sigma)
         used[tr.camera.name] = int(len(tr.pts))
     speed = float(np.linalg.norm(x[3:6]))
