@@ -236,7 +236,8 @@ def test_plate_line_spin_direction_from_rendered_ground_frames(spin_direction):
         assert sprite is not None
         h, w = sprite.alpha.shape
         region = sky[sprite.y0:sprite.y0 + h, sprite.x0:sprite.x0 + w]
-        sky[sprite.y0:sprite.y0 + h, sprite.x0:sprite.x0 + w] = sprite.rgb[..., ::-1] + (1 - sprite.alpha[..., None]) * region
+        # premultiplied RGB over the background, stored BGR like decoded frames
+        region[:] = sprite.rgb[..., ::-1] + (1 - sprite.alpha[..., None]) * region
         images[i] = np.clip(sky + rng.normal(0, 2.0, sky.shape), 0, 255).astype(np.uint8)
     # the normal the spin sampling uses: the mean over the frames (what the attitude fit gives)
     normal = axes[:, 2].mean(axis=0)

@@ -64,8 +64,8 @@ def test_a_joint_fit_broken_by_wrong_tracks_falls_back_to_the_consistent_camera(
     side = tracks[1]
     t = side.pts - taus["side"]
     pos = p0 + v0 * t[:, None] + 0.5 * a * t[:, None] ** 2
-    tracks[1] = CameraTrackData(side.camera, side.pts, side.centre, side.sigma, 0.211 / 2 * _major_scale(side.camera, pos),
-                                side.tau0, side.tau_sigma)
+    major = 0.211 / 2 * _major_scale(side.camera, pos)  # the size the single camera's depth needs
+    tracks[1] = CameraTrackData(side.camera, side.pts, side.centre, side.sigma, major, side.tau0, side.tau_sigma)
     for k in (0, 2):
         tr = tracks[k]
         n = len(tr.pts)

@@ -504,8 +504,8 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
         Nominal release height, m (search region and starting point; the measured height is
         reported in ``release_position``).
     handedness, style : str
-        ``right``/``left``, ``backhand``/``forehand`` (the spin direction for the precession correction when the plate line
-        gives none, and a check of the measured one).
+        ``right``/``left``, ``backhand``/``forehand`` (the spin direction for the precession
+        correction when the plate line gives none, and a check of the measured one).
     diameter : float
         Disc diameter, m.
     throw : str, optional
