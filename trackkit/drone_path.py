@@ -979,11 +979,14 @@ class _DiscTracker:
                              int((found & ~cleaned).sum()), frames[found & ~cleaned].tolist())
             pixels[~cleaned] = np.nan
             found = cleaned
+        # the path ends at its last kept detection (a rejected one is not where the disc was lost)
+        end = int(np.flatnonzero(found)[-1]) + 1 if found.any() else len(found)
+        frames, pts, pixels, found = frames[:end], pts[:end], pixels[:end], found[:end]
         if landed:
             message = self.note
         else:
             message = (self.end_reason or "the clip ended before the disc stopped") + ": landing not seen"
-            message += f" (track cut at frame {_last_found(track)[0]})" if track else ""
+            message += f" (track cut at frame {int(frames[found][-1])})" if found.any() else ""
 
         if weak_note:
             message = "; ".join(m for m in (message, weak_note) if m)
