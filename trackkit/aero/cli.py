@@ -82,9 +82,14 @@ def _collect_args(p, out_required: bool):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="trackkit aero", description="OpenFOAM coefficient tables from a disc mesh")
-    parser.add_argument("-v", "--verbose", action="count", default=0)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
+                        help="more log output (-vv: debug)")
+    parser = _Parser(prog="trackkit aero", description="OpenFOAM coefficient tables from a disc mesh",
+                     parents=[common])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    add = sub.add_parser
+    sub.add_parser = lambda *a, **k: add(*a, parents=[common], **k)  # -v after the subcommand too
 
     p = sub.add_parser("case", help="write one OpenFOAM case per angle of attack")
     _case_args(p)
@@ -139,8 +144,9 @@ def cli_main(argv: list[str]) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, or a usage error already reported in one line
         return int(exc.code or 0)
-    if args.verbose and not logging.getLogger().handlers:
-        logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
+    verbose = getattr(args, "verbose", 0)
+    if verbose and not logging.getLogger().handlers:
+        logging.basicConfig(level=logging.WARNING - 10 * min(verbose, 2),
                             format="%(levelname)s %(name)s: %(message)s")
     try:
         if args.command == "case":
