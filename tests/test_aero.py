@@ -14,6 +14,7 @@ import yaml
 
 from simcore import load_disc
 from trackkit import aero
+from trackkit.cli import main
 from trackkit.aero.results import STATUS_FILE
 
 
@@ -256,16 +257,16 @@ def test_run_through_dask_local_cluster(tmp_path, monkeypatch):
 
 def test_cli_case_status_and_bad_input(tmp_path, capsys):
     stl = ellipsoid_stl(tmp_path / "d.stl")
-    assert aero.cli_main(["case", str(stl), "--out", str(tmp_path / "s"), "--preset", "smoke",
+    assert main(["aero", "case", str(stl), "--out", str(tmp_path / "s"), "--preset", "smoke",
                           "--alphas=-10:10:10"]) == 0
     assert sorted(p.name for p in (tmp_path / "s").glob("alpha*")) == ["alpha+000.0", "alpha+010.0", "alpha-010.0"]
-    assert aero.cli_main(["status", str(tmp_path / "s")]) == 1
+    assert main(["aero", "status", str(tmp_path / "s")]) == 1
     assert "pending" in capsys.readouterr().out
-    assert aero.cli_main(["collect", str(tmp_path / "s"), "--out", str(tmp_path / "x.yaml")]) == 2
+    assert main(["aero", "collect", str(tmp_path / "s"), "--out", str(tmp_path / "x.yaml")]) == 2
     assert "no converged angle" in capsys.readouterr().err
-    assert aero.cli_main(["case", str(tmp_path / "missing.stl"), "--out", str(tmp_path / "t")]) == 2
+    assert main(["aero", "case", str(tmp_path / "missing.stl"), "--out", str(tmp_path / "t")]) == 2
     assert "no such file" in capsys.readouterr().err
-    assert aero.cli_main(["case", str(stl), "--out", str(tmp_path / "t"), "--alphas", "a,b"]) == 2
+    assert main(["aero", "case", str(stl), "--out", str(tmp_path / "t"), "--alphas", "a,b"]) == 2
     assert "expected angles like" in capsys.readouterr().err
 
 
@@ -298,7 +299,7 @@ def test_cli_sweep_of_two_discs_reports_each(tmp_path, monkeypatch, capsys):
     a = ellipsoid_stl(tmp_path / "a.stl")
     b = ellipsoid_stl(tmp_path / "b.stl", inward=False)
     monkeypatch.setenv("PATH", str(tmp_path / "empty"))
-    code = aero.cli_main(["sweep", str(a), str(b), "--out", str(tmp_path / "runs"), "--preset", "smoke",
+    code = main(["aero", "sweep", str(a), str(b), "--out", str(tmp_path / "runs"), "--preset", "smoke",
                           "--alphas", "0,10", "--fill", "dd2"])
     assert code == 1
     captured = capsys.readouterr()

@@ -16,6 +16,7 @@ import yaml
 
 from simcore import ReleaseParameters, Wind, load_disc, simulate
 from trackkit import aero
+from trackkit.cli import main
 
 _missing = aero.openfoam_missing()
 pytestmark = [
@@ -34,7 +35,7 @@ def smoke_sweep(tmp_path_factory):
     stl = root / "ellipsoid.stl"
     mesh.export(stl)
     out = root / "sweep"
-    code = aero.cli_main(["case", str(stl), "--out", str(out), "--preset", "smoke", "--alphas", "0,5,10,15"])
+    code = main(["aero", "case", str(stl), "--out", str(out), "--preset", "smoke", "--alphas", "0,5,10,15"])
     assert code == 0
     # Break the 5-degree case: its angle must fail with a message and the others must survive.
     (out / aero.angle_dirname(5.0) / "constant" / "triSurface" / "disc.stl").write_text("solid broken\n")
@@ -45,7 +46,7 @@ def smoke_sweep(tmp_path_factory):
     assert "consistent      yes;" in text and "U 0.9;" in text
     solution.write_text(text.replace("consistent      yes;", "consistent      no;")
                         .replace("U 0.9;", "U 1.0;"))
-    code = aero.cli_main(["run", str(out), "--nice", "19"])
+    code = main(["aero", "run", str(out), "--nice", "19"])
     return stl, out, code
 
 
@@ -88,7 +89,7 @@ def test_smoke_resume_never_reruns_converged_angles(smoke_sweep):
 def test_smoke_collect_and_fly(smoke_sweep, tmp_path):
     _, out, _ = smoke_sweep
     disc_file = tmp_path / "ellipsoid.yaml"
-    code = aero.cli_main(["collect", str(out), "--out", str(disc_file), "--fill", "dd2"])
+    code = main(["aero", "collect", str(out), "--out", str(disc_file), "--fill", "dd2"])
     assert code == 1  # collected, but the broken angle was left out
     data = yaml.safe_load(disc_file.read_text())
     assert data["cfd_alpha"] == [0.0, 10.0] and data["fill_source"] == "library:dd2"
@@ -101,8 +102,6 @@ def test_smoke_collect_and_fly(smoke_sweep, tmp_path):
     flight = simulate(disc, release, Wind.from_degrees(4.8, 0.0))
     assert math.isfinite(flight.length) and 10.0 < flight.length < 200.0
     # and the project's CLI flies the file as it is
-    from trackkit.cli import main
-
     assert main(["simulate", "--disc", str(disc_file), "--speed", "24.7", "--spin", "138",
                  "--pitch", "15.5", "--roll", "21.8", "--yaw", "-31.6", "--json"]) == 0
 

@@ -151,6 +151,130 @@ def cmd_process(args) -> int:
     return 0 if result.all_ok else 1
 
 
+def _aero_alphas(text: str) -> list[float]:
+    """``-10,0,10`` or ``-10:30:5`` (start:stop:step, stop included)."""
+    out: list[float] = []
+    try:
+        for part in text.split(","):
+            part = part.strip()
+            if not part:
+                continue
+            if ":" in part:
+                start, stop, step = (float(v) for v in part.split(":"))
+                if step <= 0:
+                    raise ValueError
+                n = int(round((stop - start) / step))
+                out += [start + i * step for i in range(n + 1)]
+            else:
+                out.append(float(part))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected angles like -10,0,10 or -10:30:5 (degrees), got {text!r}") from None
+    if not out:
+        raise argparse.ArgumentTypeError("expected at least one angle")
+    return out
+
+
+def _aero_case_args(p):
+    p.add_argument("stl", nargs="+" if p.prog.endswith("sweep") else None,
+                   help="watertight disc mesh(es) in metres (STL)")
+    p.add_argument("--out", required=True, help="sweep folder (one sub-folder per disc for several STLs)")
+    from trackkit.aero.presets import PRESETS
+
+    p.add_argument("--preset", choices=sorted(PRESETS), default="coarse")
+    p.add_argument("--alphas", type=_aero_alphas, default=None,
+                   help="angles of attack, degrees: -10,0,10 or -10:30:5 (default -10:30:5)")
+    p.add_argument("--ranks", type=int, default=1, help="MPI ranks per angle (default 1)")
+    p.add_argument("--upside-down", action="store_true", help="the file's top is toward -z")
+
+
+def _aero_run_args(p):
+    p.add_argument("--workers", type=int, default=1, help="angles side by side (Dask LocalCluster when > 1)")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address for a cluster (tcp://host:8786)")
+    p.add_argument("--nice", type=int, default=0, help="nice increment of the OpenFOAM processes (0-19)")
+    p.add_argument("--timeout", type=float, default=None, help="seconds one tool may run")
+    p.add_argument("--force", action="store_true", help="run converged angles again")
+    p.add_argument("--only", type=_aero_alphas, default=None, help="run only these angles")
+
+
+def _aero_collect_args(p, out_required: bool):
+    p.add_argument("--fill", default=None,
+                   help="reference table for the angles outside the CFD range (library disc or YAML)")
+    p.add_argument("--mass", type=float, default=None, help="disc mass, kg (default 0.175)")
+    p.add_argument("--include-unconverged", action="store_true",
+                   help="also use angles that ran but did not meet the convergence check")
+
+
+def _aero_report(results) -> int:
+    bad = 0
+    for r in results:
+        line = f"alpha {r.alpha:6g}: {r.status:11s} it {r.iterations:5d}  Cl {r.Cl:8.4f}  Cd {r.Cd:8.4f}  Cm {r.Cm:8.4f}"
+        print(line + (f"  ({r.message})" if r.message else ""))
+        bad += r.status != "converged"
+    return bad
+
+
+def _aero_settings(args):
+    from trackkit.aero import RunSettings
+
+    return RunSettings(nice=args.nice, timeout=args.timeout, force=args.force)
+
+
+def _aero_sweep_dirs(args) -> list[tuple[Path, Path]]:
+    stls = [Path(s) for s in (args.stl if isinstance(args.stl, list) else [args.stl])]
+    out = Path(args.out)
+    if len(stls) == 1:
+        return [(stls[0], out)]
+    stems = [s.stem for s in stls]
+    if len(set(stems)) != len(stems):
+        raise ValueError("stl: several meshes with the same file name; give them distinct names")
+    return [(s, out / s.stem) for s in stls]
+
+
+def cmd_aero(args) -> int:
+    from trackkit.aero import DEFAULT_ALPHAS, collect, load_sweep, run_sweeps, sweep_results, write_case, write_report
+
+    if getattr(args, "alphas", "unset") is None:
+        args.alphas = list(DEFAULT_ALPHAS)
+    if args.aero_command == "case":
+        sweep = write_case(args.stl, args.out, preset=args.preset, alphas=args.alphas,
+                           ranks=args.ranks, upside_down=args.upside_down)
+        print(f"{sweep.root}: {len(sweep.alphas)} case(s), preset {sweep.preset.name}")
+        return 0
+    if args.aero_command == "run":
+        results = run_sweeps(args.dir, workers=args.workers, scheduler=args.scheduler,
+                             settings=_aero_settings(args), alphas=args.only)
+        bad = sum(_aero_report(r) for r in results.values())
+        return 1 if bad else 0
+    if args.aero_command == "status":
+        results = sweep_results(args.dir)
+        write_report(load_sweep(args.dir).root, results)
+        return 1 if _aero_report(results) else 0
+    if args.aero_command == "collect":
+        done = collect(args.dir, args.out, fill=args.fill, mass=args.mass,
+                       include_unconverged=args.include_unconverged)
+        print(done.describe())
+        return 1 if done.skipped else 0
+    if args.aero_command == "sweep":
+        pairs = _aero_sweep_dirs(args)
+        sweeps = [write_case(stl, out, preset=args.preset, alphas=args.alphas, ranks=args.ranks,
+                             upside_down=args.upside_down) for stl, out in pairs]
+        results = run_sweeps(sweeps, workers=args.workers, scheduler=args.scheduler,
+                             settings=_aero_settings(args), alphas=args.only)
+        bad = sum(_aero_report(r) for r in results.values())
+        for sweep in sweeps:
+            target = sweep.root.with_suffix(".yaml") if len(sweeps) > 1 else sweep.root / f"{sweep.name}.yaml"
+            try:
+                done = collect(sweep, target, fill=args.fill, mass=args.mass,
+                               include_unconverged=args.include_unconverged)
+                print(done.describe())
+            except ValueError as exc:
+                print(f"trackkit aero sweep: {sweep.name}: not collected: {exc}", file=sys.stderr)
+                bad += 1
+        return 1 if bad else 0
+    return 2  # argparse requires a subcommand
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="trackkit", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
@@ -201,19 +325,42 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--serve", action="store_true", help="serve the recording to a web viewer")
     p.add_argument("--force", action="store_true", help="recompute even where results are cached")
     p.set_defaults(func=cmd_process)
+
+    p = sub.add_parser("aero", help="coefficient table of a disc mesh with OpenFOAM (trackkit aero --help)")
+    aero = p.add_subparsers(dest="aero_command", required=True, parser_class=_Parser)
+    q = aero.add_parser("case", help="write one OpenFOAM case per angle of attack")
+    _aero_case_args(q)
+    q = aero.add_parser("run", help="mesh and solve every angle of a sweep folder (resumable)")
+    q.add_argument("dir", nargs="+", help="sweep folder(s)")
+    _aero_run_args(q)
+    q = aero.add_parser("status", help="report every angle of a sweep folder (runs nothing)")
+    q.add_argument("dir", help="sweep folder")
+    q = aero.add_parser("collect", help="write the disc file simcore flies")
+    q.add_argument("dir", help="sweep folder")
+    q.add_argument("--out", required=True, help="disc YAML file")
+    _aero_collect_args(q, True)
+    q = aero.add_parser("sweep", help="case, run and collect, for one or more discs")
+    _aero_case_args(q)
+    _aero_run_args(q)
+    _aero_collect_args(q, False)
+    p.set_defaults(func=cmd_aero)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, or a usage error already reported in one line
+        return int(exc.code or 0)
     logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
                         format="%(levelname)s %(name)s: %(message)s")
     try:
         return args.func(args)
     except (UsageError, ValueError, TypeError, FileNotFoundError) as exc:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"trackkit {args.command}: error: {message}", file=sys.stderr)
+        command = " ".join(filter(None, [args.command, getattr(args, "aero_command", None)]))
+        print(f"trackkit {command}: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"trackkit {args.command}: interrupted", file=sys.stderr)

@@ -13,7 +13,6 @@ See ``docs/aero.md``.
 """
 
 from .case import DEFAULT_ALPHAS, PreparedDisc, SweepCase, angle_dirname, load_sweep, prepare_disc, write_case
-from .cli import cli_main
 from .collect import Collected, collect, merge_table
 from .presets import PRESETS, Preset, get_preset
 from .results import AngleResult, analyse_case, read_coefficients, read_residuals, write_report
@@ -21,7 +20,7 @@ from .run import RunSettings, foam_environment, openfoam_missing, run_angle, run
 
 __all__ = [
     "DEFAULT_ALPHAS", "PRESETS", "AngleResult", "Collected", "Preset", "PreparedDisc", "RunSettings",
-    "SweepCase", "analyse_case", "angle_dirname", "cli_main", "collect", "foam_environment",
+    "SweepCase", "analyse_case", "angle_dirname", "collect", "foam_environment",
     "get_preset", "load_sweep", "merge_table", "openfoam_missing", "prepare_disc",
     "read_coefficients", "read_residuals", "run_angle", "run_sweeps", "sweep_results",
     "write_case", "write_report",
