@@ -253,3 +253,30 @@ def test_plate_line_spin_direction_from_rendered_ground_frames(spin_direction):
     assert fit.ok
     assert fit.direction == spin_direction
     assert fit.rate == pytest.approx(release.spin, rel=0.03)
+
+
+def test_search_weighs_candidate_tracks_by_the_image_speed_of_a_flying_disc():
+    """The search pass's physics weight: a disc flown through the side and ground cameras at
+    15-30 m/s moves inside the fan's image-speed range (weight 1); a blob moving at a tenth of
+    the slow end (the body, a shadow) is down-weighted enough that a track 10x longer loses."""
+    from trackkit.estimators.tracking import _fan_speed_range, _speed_plausibility, _track_speed
+    rig = _rig()
+    fps = 240.0
+    t = np.arange(0.0, 0.1, 1 / fps)
+    for role in ("side", "ground"):
+        cam = rig[role]
+        slow, fast = _fan_speed_range(cam, 1.5)
+        assert 0 < slow < fast
+        for speed in (15.0, 30.0):
+            pos = np.column_stack([speed * t, np.zeros_like(t), 1.5 + 0.0 * t])
+            px = cam.project(pos)
+            ok = np.all(np.isfinite(px), axis=1) & cam.in_image(px)
+            cands = [np.array([[x, y, 100.0]]) for x, y in px[ok]]
+            track = [(k, 0) for k in range(len(cands))]
+            measured = _track_speed(track, cands, t[ok])
+            assert _speed_plausibility(measured, slow, fast) > 0.9, (role, speed, measured, slow)
+        assert 10 * _speed_plausibility(0.1 * slow, slow, fast) < 1.0 * 0.2
+        assert _speed_plausibility(0.0, slow, fast) > 0.0
+    # a constant-velocity track's speed is its velocity's norm
+    cands = [np.array([[10.0 + 3.0 * k, 5.0 - 4.0 * k, 50.0]]) for k in range(8)]
+    assert _track_speed([(k, 0) for k in range(8)], cands, np.arange(8) / fps) == pytest.approx(5.0 * fps)

@@ -210,6 +210,74 @@ def _link(cands: list[NDArray], frame_gap_max: int = 2, min_step: float = 0.5, m
     return tracks
 
 
+#: Percentiles of the fan's image speeds that bound a flying disc's (slow end, fast end).
+FAN_SPEED_PERCENTILES = (5.0, 99.0)
+#: Slow end of the fan's image step per frame, in expected disc diameters, below which image
+#: speed is not used to choose the track (the back camera: ~0.04; side ~0.2, ground ~0.14).
+MIN_SLOW_STEP = 0.1
+
+
+def _fan_speed_range(camera, release_height: float) -> tuple[float, float]:
+    """Image speeds of a disc released near the field origin, px/s.
+
+    The same fan of releases as :func:`flight_fan` (12-36 m/s, yaw +-45 deg, pitch -10..30
+    deg), each position 0-0.15 s after release moved on by 1 ms along its velocity.
+
+    Returns
+    -------
+    slow, fast : float, full-resolution pixels per second
+        The `FAN_SPEED_PERCENTILES` of those speeds (NaN if the release is not in view).
+    """
+    rng = np.random.default_rng(0)
+    n = 400
+    yaw = np.radians(rng.uniform(-45, 45, n))
+    pitch = np.radians(rng.uniform(-10, 30, n))
+    speed = rng.uniform(12, 36, n)
+    p0 = np.column_stack([rng.uniform(-0.5, 0.5, n), rng.uniform(-0.6, 0.6, n),
+                          release_height + rng.uniform(-0.4, 0.4, n)])
+    v = speed[:, None] * np.column_stack([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)])
+    dt = 1e-3
+    speeds = []
+    for t in np.linspace(0.0, 0.15, 7):
+        a = camera.project(p0 + v * t)
+        b = camera.project(p0 + v * (t + dt))
+        ok = np.all(np.isfinite(a), axis=1) & np.all(np.isfinite(b), axis=1) & camera.in_image(a)
+        speeds.append(np.linalg.norm(b - a, axis=1)[ok] / dt)
+    speeds = np.concatenate(speeds)
+    if speeds.size < 10:
+        return math.nan, math.nan
+    slow, fast = np.percentile(speeds, FAN_SPEED_PERCENTILES)
+    return float(slow), float(fast)
+
+
+def _track_speed(track: list[tuple[int, int]], cands: list[NDArray], pts: NDArray) -> float:
+    """Mean image speed of a linked track (least-squares velocity), working px/s."""
+    t = pts[[a for a, _ in track]]
+    xy = np.array([cands[a][b, :2] for a, b in track])
+    tc = t - t.mean()
+    denom = float(np.sum(tc ** 2))
+    if denom <= 0:
+        return 0.0
+    vel = (tc[:, None] * (xy - xy.mean(axis=0))).sum(axis=0) / denom
+    return float(np.linalg.norm(vel))
+
+
+def _speed_plausibility(speed: float, slow: float, fast: float) -> float:
+    """Weight in (0, 1] of a track moving at ``speed`` px/s against a flying disc's range.
+
+    A track slower than the slow end of the fan (the body, a shadow, the arm turning round in
+    the follow-through) or faster than twice its fast end is down-weighted quadratically with
+    the ratio; inside the range the weight is 1.
+    """
+    if not (math.isfinite(slow) and math.isfinite(fast)) or slow <= 0:
+        return 1.0
+    if speed < slow:
+        return max((speed / slow) ** 2, 1e-6)
+    if speed > 2.0 * fast:
+        return max((2.0 * fast / speed) ** 2, 1e-6)
+    return 1.0
+
+
 def search_flight(path, camera, *, release_height: float = 1.5, diameter: float = 0.211,
                   strict: bool = False) -> SearchResult:
     """Search pass: find the disc's flight in a near camera's video.
@@ -301,12 +369,21 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
                         truncated=truncated)
     release_px = camera.project(np.array([[0.0, 0.0, release_height]]))[0]
     near = 1.2 * float(np.max(fan_d)) * 4  # ~1 m around the release point
+    pts_arr = np.asarray(pts, float)
+    slow, fast = _fan_speed_range(camera, release_height)
+    frame_dt = float(np.median(np.diff(pts_arr)))
+    if not slow * frame_dt >= MIN_SLOW_STEP * d_med:
+        # a camera looking along the flight (behind the thrower) sees the disc's motion as a
+        # change of size, not of place: its image speed cannot tell the disc from a still blob
+        slow = fast = math.nan
 
     def score(track):
         start = cands[track[0][0]][track[0][1], :2] * q + (x0, y0)
         dist = np.linalg.norm(start - release_px) if np.all(np.isfinite(release_px)) else 0.0
         path_len = np.linalg.norm(cands[track[-1][0]][track[-1][1], :2] - cands[track[0][0]][track[0][1], :2])
-        return len(track) * (1.0 if dist < near else 0.3) * (1.0 if path_len > 3 else 0.2)
+        speed = _track_speed(track, cands, pts_arr) * q
+        return (len(track) * (1.0 if dist < near else 0.3) * (1.0 if path_len > 3 else 0.2)
+                * _speed_plausibility(speed, slow, fast))
 
     best = max(tracks, key=score)
     idx = np.array([a for a, _ in best])
