@@ -105,6 +105,27 @@ class DiscObservations:
 
 
 # ------------------------------------------------------------------------------ fan prediction
+def _release_fan(release_height: float, n: int = 400) -> tuple[NDArray, NDArray]:
+    """A fixed, seeded fan of plausible releases near the field origin.
+
+    12-36 m/s, yaw +-45 deg, pitch -10..30 deg, release point within +-0.5 m downrange,
+    +-0.6 m across and +-0.4 m of ``release_height``.
+
+    Returns
+    -------
+    p0 : ndarray, shape (n, 3), field m
+    v : ndarray, shape (n, 3), field m/s
+    """
+    rng = np.random.default_rng(0)
+    yaw = np.radians(rng.uniform(-45, 45, n))
+    pitch = np.radians(rng.uniform(-10, 30, n))
+    speed = rng.uniform(12, 36, n)
+    p0 = np.column_stack([rng.uniform(-0.5, 0.5, n), rng.uniform(-0.6, 0.6, n),
+                          release_height + rng.uniform(-0.4, 0.4, n)])
+    v = speed[:, None] * np.column_stack([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)])
+    return p0, v
+
+
 def flight_fan(camera, release_height: float, diameter: float, *, times=None) -> tuple[NDArray, NDArray, NDArray]:
     """Pixels and sizes where a disc released near the field origin can be.
 
@@ -126,17 +147,10 @@ def flight_fan(camera, release_height: float, diameter: float, *, times=None) ->
         Field time of each sample.
     """
     times = np.linspace(0.0, 0.2, 9) if times is None else np.asarray(times, float)
-    rng = np.random.default_rng(0)
-    n = 400
-    yaw = np.radians(rng.uniform(-45, 45, n))
-    pitch = np.radians(rng.uniform(-10, 30, n))
-    speed = rng.uniform(12, 36, n)
-    p0 = np.column_stack([rng.uniform(-0.5, 0.5, n), rng.uniform(-0.6, 0.6, n),
-                          release_height + rng.uniform(-0.4, 0.4, n)])
-    v = speed[:, None] * np.column_stack([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)])
+    p0, v = _release_fan(release_height)
     pos = p0[None] + v[None] * times[:, None, None] + 0.5 * np.array([0, 0, -9.81]) * times[:, None, None] ** 2
     pos = pos.reshape(-1, 3)
-    t = np.repeat(times, n)
+    t = np.repeat(times, len(p0))
     px = camera.project(pos)
     ok = np.all(np.isfinite(px), axis=1) & camera.in_image(px)
     dist = np.linalg.norm(pos - camera.center, axis=1)
@@ -228,14 +242,7 @@ def _fan_speed_range(camera, release_height: float) -> tuple[float, float]:
     slow, fast : float, full-resolution pixels per second
         The `FAN_SPEED_PERCENTILES` of those speeds (NaN if the release is not in view).
     """
-    rng = np.random.default_rng(0)
-    n = 400
-    yaw = np.radians(rng.uniform(-45, 45, n))
-    pitch = np.radians(rng.uniform(-10, 30, n))
-    speed = rng.uniform(12, 36, n)
-    p0 = np.column_stack([rng.uniform(-0.5, 0.5, n), rng.uniform(-0.6, 0.6, n),
-                          release_height + rng.uniform(-0.4, 0.4, n)])
-    v = speed[:, None] * np.column_stack([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)])
+    p0, v = _release_fan(release_height)
     dt = 1e-3
     speeds = []
     for t in np.linspace(0.0, 0.15, 7):
