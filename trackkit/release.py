@@ -58,17 +58,17 @@ FIT_WINDOW = 0.15
 #: Factor applied to each fitted 1-sigma uncertainty so that the reported uncertainty
 #: (``*_unc``) covers the true error in >= 90 % of throws: the 90th percentile of
 #: |error| / fitted sigma over training renders (``bench_release.py --calibrate``, seeds 501..,
-#: never benchmarked), never below the Gaussian 1.645. Recalibrated after the single-camera size
-#: fix (ground-only speeds no longer ~2 m/s low) on the same 4 training throws (train_501, the only
-#: training session rendered; 2 with spin): provisional, see docs/estimators.md.
+#: never benchmarked), never below the Gaussian 1.645. Calibrated on 16 training throws
+#: (train_501..504: right backhand, right backhand, left forehand, right forehand; 14 with spin),
+#: see docs/estimators.md.
 COVERAGE_FACTORS = {
-    "speed_mps": 1.65,
-    "pitch_deg": 1.65,
-    "nose_deg": 1.65,
-    "roll_deg": 1.65,
-    "yaw_deg": 1.65,
-    "spin_radps": 2.0,
-    "spin_frames_per_rev": 2.0,
+    "speed_mps": 2.33,
+    "pitch_deg": 3.43,
+    "nose_deg": 2.31,
+    "roll_deg": 2.36,
+    "yaw_deg": 1.645,
+    "spin_radps": 2.93,
+    "spin_frames_per_rev": 2.91,
 }
 
 
