@@ -68,25 +68,26 @@ class CalibrationConfig:
     ground_control: tuple[GroundControlPoint, ...] = field(default_factory=tuple)
 
 
-def _err(path: Path, key: str, message: str) -> ValueError:
+def key_error(path: Path, key: str, message: str) -> ValueError:
+    """The error for a bad ``session.toml`` key: ``"<file>: <key>: <message>"``."""
     return ValueError(f"{path}: {key}: {message}")
 
 
 def _number(path: Path, key: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-        raise _err(path, key, f"expected a number, got {value!r}")
+        raise key_error(path, key, f"expected a number, got {value!r}")
     return float(value)
 
 
 def _vector(path: Path, key: str, value: Any, length: int) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or len(value) != length:
-        raise _err(path, key, f"expected a list of {length} numbers, got {value!r}")
+        raise key_error(path, key, f"expected a list of {length} numbers, got {value!r}")
     return tuple(_number(path, f"{key}[{i}]", v) for i, v in enumerate(value))
 
 
 def _string(path: Path, key: str, value: Any) -> str:
     if not isinstance(value, str) or not value:
-        raise _err(path, key, f"expected a non-empty string, got {value!r}")
+        raise key_error(path, key, f"expected a non-empty string, got {value!r}")
     return value
 
 
@@ -98,20 +99,20 @@ def _file(path: Path, session_dir: Path, key: str, value: Any) -> Path:
 def parse_board(path: Path, table: Any) -> Board:
     """``[board]`` -> Board."""
     if not isinstance(table, Mapping):
-        raise _err(path, "board", "expected a table")
+        raise key_error(path, "board", "expected a table")
     kind = table.get("type", "charuco")
     if kind not in BOARD_TYPES:
-        raise _err(path, "board.type", f"expected one of {BOARD_TYPES}, got {kind!r}")
+        raise key_error(path, "board.type", f"expected one of {BOARD_TYPES}, got {kind!r}")
     known = {"type", "squares_x", "squares_y", "square_length", "marker_length", "dictionary", "legacy_pattern"}
     unknown = set(table) - known
     if unknown:
-        raise _err(path, "board", f"unknown keys {sorted(unknown)}; expected {sorted(known)}")
+        raise key_error(path, "board", f"unknown keys {sorted(unknown)}; expected {sorted(known)}")
     for key in ("squares_x", "squares_y", "square_length"):
         if key not in table:
-            raise _err(path, f"board.{key}", "missing")
+            raise key_error(path, f"board.{key}", "missing")
     for key in ("squares_x", "squares_y"):
         if not isinstance(table[key], int) or isinstance(table[key], bool):
-            raise _err(path, f"board.{key}", f"expected an integer, got {table[key]!r}")
+            raise key_error(path, f"board.{key}", f"expected an integer, got {table[key]!r}")
     kwargs: dict[str, Any] = dict(
         type=kind, squares_x=table["squares_x"], squares_y=table["squares_y"],
         square_length=_number(path, "board.square_length", table["square_length"]),
@@ -119,7 +120,7 @@ def parse_board(path: Path, table: Any) -> Board:
     if kind == "charuco":
         for key in ("marker_length", "dictionary"):
             if key not in table:
-                raise _err(path, f"board.{key}", "missing (needed for a charuco board)")
+                raise key_error(path, f"board.{key}", "missing (needed for a charuco board)")
         kwargs["marker_length"] = _number(path, "board.marker_length", table["marker_length"])
         kwargs["dictionary"] = _string(path, "board.dictionary", table["dictionary"]).upper().removeprefix("DICT_")
         kwargs["legacy_pattern"] = bool(table.get("legacy_pattern", False))
@@ -132,27 +133,27 @@ def parse_board(path: Path, table: Any) -> Board:
 def _parse_camera(path: Path, session_dir: Path, name: str, table: Any) -> CameraConfig:
     where = f"cameras.{name}"
     if not isinstance(table, Mapping):
-        raise _err(path, where, "expected a table")
+        raise key_error(path, where, "expected a table")
     if name == "metadata":
-        raise _err(path, where, "'metadata' is reserved (cameras.toml table); rename the camera")
+        raise key_error(path, where, "'metadata' is reserved (cameras.toml table); rename the camera")
     role = table.get("role", name if name in ROLES else None)
     if role not in ROLES:
-        raise _err(path, f"{where}.role", f"expected one of {ROLES}, got {role!r}")
+        raise key_error(path, f"{where}.role", f"expected one of {ROLES}, got {role!r}")
     lens = table.get("lens", "standard")
     if lens not in LENSES:
-        raise _err(path, f"{where}.lens", f"expected one of {LENSES}, got {lens!r}")
+        raise key_error(path, f"{where}.lens", f"expected one of {LENSES}, got {lens!r}")
     model = table.get("model", "")
     if not isinstance(model, str):
-        raise _err(path, f"{where}.model", f"expected a string, got {model!r}")
+        raise key_error(path, f"{where}.model", f"expected a string, got {model!r}")
     intrinsics = _file(path, session_dir, f"{where}.intrinsics", table["intrinsics"]) if "intrinsics" in table else None
     extrinsics = None
     if "extrinsics" in table:
         ext = table["extrinsics"]
         if not isinstance(ext, Mapping):
-            raise _err(path, f"{where}.extrinsics", "expected a table {board = ..., board_origin = [x, y, z], board_rotation_deg = [a, b, c]}")
+            raise key_error(path, f"{where}.extrinsics", "expected a table {board = ..., board_origin = [x, y, z], board_rotation_deg = [a, b, c]}")
         for key in ("board", "board_origin"):
             if key not in ext:
-                raise _err(path, f"{where}.extrinsics.{key}", "missing")
+                raise key_error(path, f"{where}.extrinsics.{key}", "missing")
         extrinsics = BoardExtrinsics(
             footage=_file(path, session_dir, f"{where}.extrinsics.board", ext["board"]),
             origin=_vector(path, f"{where}.extrinsics.board_origin", ext["board_origin"], 3),  # type: ignore[arg-type]
@@ -162,20 +163,20 @@ def _parse_camera(path: Path, session_dir: Path, name: str, table: Any) -> Camer
     scene_points: list[ScenePoint] = []
     raw_points = table.get("scene_points", [])
     if not isinstance(raw_points, list):
-        raise _err(path, f"{where}.scene_points", "expected a list of {field = [x, y, z], pixel = [u, v]}")
+        raise key_error(path, f"{where}.scene_points", "expected a list of {field = [x, y, z], pixel = [u, v]}")
     for i, point in enumerate(raw_points):
         key = f"{where}.scene_points[{i}]"
         if not isinstance(point, Mapping) or "field" not in point or "pixel" not in point:
-            raise _err(path, key, f"expected {{field = [x, y, z], pixel = [u, v]}}, got {point!r}")
+            raise key_error(path, key, f"expected {{field = [x, y, z], pixel = [u, v]}}, got {point!r}")
         scene_points.append(ScenePoint(_vector(path, f"{key}.field", point["field"], 3),  # type: ignore[arg-type]
                                        _vector(path, f"{key}.pixel", point["pixel"], 2)))  # type: ignore[arg-type]
     if extrinsics is not None and scene_points:
-        raise _err(path, where, "give either extrinsics (board) or scene_points, not both")
+        raise key_error(path, where, "give either extrinsics (board) or scene_points, not both")
     height = None
     if "height" in table:
         height = _number(path, f"{where}.height", table["height"])
         if height <= 0:
-            raise _err(path, f"{where}.height", f"expected > 0 m, got {height}")
+            raise key_error(path, f"{where}.height", f"expected > 0 m, got {height}")
     ground_video = _file(path, session_dir, f"{where}.ground_video", table["ground_video"]) if "ground_video" in table else None
     if role == "drone" and ground_video is None:
         default = session_dir / "calibration" / f"{name}_ground.mp4"
@@ -191,19 +192,19 @@ def _parse_camera(path: Path, session_dir: Path, name: str, table: Any) -> Camer
 def parse_ground_control(path: Path, entries: Any) -> tuple[GroundControlPoint, ...]:
     """``[[ground_control]]`` entries -> GroundControlPoints."""
     if not isinstance(entries, list):
-        raise _err(path, "ground_control", "expected an array of tables [[ground_control]]")
+        raise key_error(path, "ground_control", "expected an array of tables [[ground_control]]")
     points = []
     names = set()
     for i, entry in enumerate(entries):
         key = f"ground_control[{i}]"
         if not isinstance(entry, Mapping):
-            raise _err(path, key, "expected a table with name, x, y and optional pixel")
+            raise key_error(path, key, "expected a table with name, x, y and optional pixel")
         for required in ("x", "y"):
             if required not in entry:
-                raise _err(path, f"{key}.{required}", "missing")
+                raise key_error(path, f"{key}.{required}", "missing")
         name = str(entry.get("name", f"gcp{i + 1}"))
         if name in names:
-            raise _err(path, f"{key}.name", f"duplicate name {name!r}")
+            raise key_error(path, f"{key}.name", f"duplicate name {name!r}")
         names.add(name)
         pixel = _vector(path, f"{key}.pixel", entry["pixel"], 2) if "pixel" in entry else None
         points.append(GroundControlPoint(name, _number(path, f"{key}.x", entry["x"]), _number(path, f"{key}.y", entry["y"]),
@@ -236,10 +237,10 @@ def load_calibration_config(session_dir: str | Path) -> CalibrationConfig:
     board = parse_board(path, document["board"]) if "board" in document else None
     cameras_table = document.get("cameras", {})
     if not isinstance(cameras_table, Mapping):
-        raise _err(path, "cameras", "expected tables [cameras.<name>]")
+        raise key_error(path, "cameras", "expected tables [cameras.<name>]")
     cameras = {name: _parse_camera(path, session_dir, name, table) for name, table in cameras_table.items()}
     needs_board = [c.name for c in cameras.values() if c.intrinsics is not None or c.extrinsics is not None]
     if needs_board and board is None:
-        raise _err(path, "board", f"missing: cameras {needs_board} calibrate from board footage")
+        raise key_error(path, "board", f"missing: cameras {needs_board} calibrate from board footage")
     ground_control = parse_ground_control(path, document.get("ground_control", []))
     return CalibrationConfig(session_dir=session_dir, board=board, cameras=cameras, ground_control=ground_control)

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from calibration.session import SESSION_FILE, read_session_document
+from calibration.session import SESSION_FILE, key_error, read_session_document
 from simcore import DEFAULT_MASS, DEFAULT_RELEASE_HEIGHT, Disc, Wind, load_disc
 
 logger = logging.getLogger(__name__)
@@ -179,24 +179,20 @@ class Session:
         raise ValueError(f"{self.toml}: no throw {throw_id!r} (throws: {', '.join(t.id for t in self.throws)})")
 
 
-def _err(path: Path, key: str, message: str) -> ValueError:
-    return ValueError(f"{path}: {key}: {message}")
-
-
 def _number(path: Path, key: str, value: Any, *, positive: bool = False, minimum: float | None = None) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise _err(path, key, f"expected a number, got {value!r}")
+        raise key_error(path, key, f"expected a number, got {value!r}")
     if positive and value <= 0:
-        raise _err(path, key, f"expected a positive number, got {value!r}")
+        raise key_error(path, key, f"expected a positive number, got {value!r}")
     if minimum is not None and value < minimum:
-        raise _err(path, key, f"expected a number >= {minimum}, got {value!r}")
+        raise key_error(path, key, f"expected a number >= {minimum}, got {value!r}")
     return float(value)
 
 
 def _table(path: Path, document: Mapping[str, Any], key: str) -> Mapping[str, Any]:
     value = document.get(key, {})
     if not isinstance(value, Mapping):
-        raise _err(path, key, f"expected a table [{key}], got {type(value).__name__}")
+        raise key_error(path, key, f"expected a table [{key}], got {type(value).__name__}")
     return value
 
 
@@ -206,12 +202,12 @@ def _wind(path: Path, key: str, table: Mapping[str, Any], base: Wind | None = No
     if "direction_deg" in table:
         direction = math.radians(_number(path, f"{key}.direction_deg", table["direction_deg"]))
     elif "direction" in table:
-        raise _err(path, f"{key}.direction", "give the direction in degrees as direction_deg")
+        raise key_error(path, f"{key}.direction", "give the direction in degrees as direction_deg")
     else:
         direction = base.direction if base else 0.0
     profile = table.get("profile", base.profile if base else "log")
     if profile not in ("log", "uniform"):
-        raise _err(path, f"{key}.profile", f"expected 'log' or 'uniform', got {profile!r}")
+        raise key_error(path, f"{key}.profile", f"expected 'log' or 'uniform', got {profile!r}")
     kwargs = {}
     if "reference_height" in table:
         kwargs["reference_height"] = _number(path, f"{key}.reference_height", table["reference_height"], positive=True)
@@ -220,7 +216,7 @@ def _wind(path: Path, key: str, table: Mapping[str, Any], base: Wind | None = No
     try:
         wind = Wind(speed=speed, direction=direction, profile=profile, **kwargs)
     except (TypeError, ValueError) as exc:
-        raise _err(path, key, str(exc)) from exc
+        raise key_error(path, key, str(exc)) from exc
     unc = (
         _number(path, f"{key}.speed_unc", table["speed_unc"], minimum=0.0) if "speed_unc" in table else base_unc[0],
         math.radians(_number(path, f"{key}.direction_unc_deg", table["direction_unc_deg"], minimum=0.0))
@@ -235,13 +231,13 @@ def _cameras(path: Path, document: Mapping[str, Any]) -> dict[str, CameraEntry]:
     for name, entry in table.items():
         key = f"cameras.{name}"
         if not isinstance(entry, Mapping):
-            raise _err(path, key, "expected a table")
+            raise key_error(path, key, "expected a table")
         role = entry.get("role", name if name in ROLES else None)
         if role not in ROLES:
-            raise _err(path, f"{key}.role", f"expected one of {ROLES}, got {role!r}")
+            raise key_error(path, f"{key}.role", f"expected one of {ROLES}, got {role!r}")
         video = entry.get("video", f"{name}.mp4")
         if not isinstance(video, str) or not video or Path(video).is_absolute() or ".." in Path(video).parts:
-            raise _err(path, f"{key}.video", f"expected a file name inside the throw folder, got {video!r}")
+            raise key_error(path, f"{key}.video", f"expected a file name inside the throw folder, got {video!r}")
         fps = _number(path, f"{key}.fps", entry["fps"], positive=True) if "fps" in entry else 0.0
         height = _number(path, f"{key}.height", entry["height"], positive=True) if "height" in entry else None
         cameras[name] = CameraEntry(name=name, role=role, video=video, fps=fps, height=height)
@@ -259,16 +255,16 @@ def _throw_entries(path: Path, folder: Path, document: Mapping[str, Any]) -> lis
             raise ValueError(f"{root}: no throw folders")
         return [{"id": p.name, "folder": str(p.relative_to(folder))} for p in found]
     if not isinstance(entries, list):
-        raise _err(path, "throws", "expected an array of tables [[throws]] with id and folder")
+        raise key_error(path, "throws", "expected an array of tables [[throws]] with id and folder")
     out = []
     seen = set()
     for i, entry in enumerate(entries):
         key = f"throws[{i}]"
         if not isinstance(entry, Mapping) or "id" not in entry:
-            raise _err(path, key, f"expected a table with id (and folder), got {entry!r}")
+            raise key_error(path, key, f"expected a table with id (and folder), got {entry!r}")
         throw_id = str(entry["id"])
         if not throw_id or "/" in throw_id or throw_id in seen:
-            raise _err(path, f"{key}.id", f"expected a unique id without '/', got {throw_id!r}")
+            raise key_error(path, f"{key}.id", f"expected a unique id without '/', got {throw_id!r}")
         seen.add(throw_id)
         out.append({**entry, "id": throw_id, "folder": str(entry.get("folder", f"throws/{throw_id}")), "_key": key})
     return out
@@ -302,21 +298,21 @@ def load_session(folder: str | Path) -> Session:
     disc_table = _table(path, document, "disc")
     handedness = thrower.get("handedness", "right")
     if handedness not in ("right", "left"):
-        raise _err(path, "thrower.handedness", f"expected 'right' or 'left', got {handedness!r}")
+        raise key_error(path, "thrower.handedness", f"expected 'right' or 'left', got {handedness!r}")
     style = thrower.get("style", "backhand")
     if style not in ("backhand", "forehand"):
-        raise _err(path, "thrower.style", f"expected 'backhand' or 'forehand', got {style!r}")
+        raise key_error(path, "thrower.style", f"expected 'backhand' or 'forehand', got {style!r}")
     release_height = (_number(path, "thrower.release_height", thrower["release_height"], positive=True)
                       if "release_height" in thrower else DEFAULT_RELEASE_HEIGHT)
     disc = disc_table.get("name", disc_table.get("model", "dd2"))
     if not isinstance(disc, str) or not disc:
-        raise _err(path, "disc.name", f"expected a disc name or YAML file, got {disc!r}")
+        raise key_error(path, "disc.name", f"expected a disc name or YAML file, got {disc!r}")
     mass = _number(path, "disc.mass", disc_table["mass"], positive=True) if "mass" in disc_table else DEFAULT_MASS
     colour = None
     if "color" in disc_table:
         value = disc_table["color"]
         if not (isinstance(value, list) and len(value) == 3 and all(isinstance(c, int) for c in value)):
-            raise _err(path, "disc.color", f"expected [r, g, b] integers 0-255, got {value!r}")
+            raise key_error(path, "disc.color", f"expected [r, g, b] integers 0-255, got {value!r}")
         colour = tuple(int(c) for c in value)
     wind, wind_unc = _wind(path, "wind", _table(path, document, "wind"))
     cameras = _cameras(path, document)
@@ -327,7 +323,7 @@ def load_session(folder: str | Path) -> Session:
         key = entry.get("_key", f"throws/{entry['id']}")
         throw_folder = folder / entry["folder"]
         if not throw_folder.is_dir():
-            raise _err(path, f"{key}.folder", f"throw folder {throw_folder} not found")
+            raise key_error(path, f"{key}.folder", f"throw folder {throw_folder} not found")
         videos, missing = {}, {}
         for entry_cam in cameras.values():
             video = throw_folder / entry_cam.video
@@ -337,14 +333,14 @@ def load_session(folder: str | Path) -> Session:
                 missing[entry_cam.role] = f"no {entry_cam.video} in {throw_folder}"
         throw_disc = entry.get("disc", disc)
         if not isinstance(throw_disc, str) or not throw_disc:
-            raise _err(path, f"{key}.disc", f"expected a disc name, got {throw_disc!r}")
+            raise key_error(path, f"{key}.disc", f"expected a disc name, got {throw_disc!r}")
         throw_mass = _number(path, f"{key}.mass", entry["mass"], positive=True) if "mass" in entry else mass
         throw_height = (_number(path, f"{key}.release_height", entry["release_height"], positive=True)
                         if "release_height" in entry else release_height)
         throw_wind, throw_unc = wind, wind_unc
         if "wind" in entry:
             if not isinstance(entry["wind"], Mapping):
-                raise _err(path, f"{key}.wind", "expected a table {speed = ..., direction_deg = ...}")
+                raise key_error(path, f"{key}.wind", "expected a table {speed = ..., direction_deg = ...}")
             throw_wind, throw_unc = _wind(path, f"{key}.wind", entry["wind"], wind, wind_unc)
         tracker = throw_folder / TRACKER_FILE
         truth = throw_folder / "truth"
@@ -357,7 +353,7 @@ def load_session(folder: str | Path) -> Session:
         try:
             throw.load_disc()
         except (ValueError, FileNotFoundError, OSError) as exc:
-            raise _err(path, "disc.name", f"throw {throw.id}: {exc}") from exc
+            raise key_error(path, "disc.name", f"throw {throw.id}: {exc}") from exc
     return Session(
         folder=folder, name=str(session_table.get("name", folder.name)), handedness=handedness, style=style,
         release_height=release_height, disc=disc, mass=mass, disc_colour=colour, wind=wind, cameras=cameras,
