@@ -77,6 +77,7 @@ from typing import Literal, NamedTuple
 import av
 import av.error
 import av.stream
+import cv2
 import numpy as np
 
 from trackkit.io import atomic_path
@@ -573,6 +574,52 @@ def _check_seconds(name: str, value: float | None) -> float | None:
     return float(value)
 
 
+#: Planar 4:2:0 formats converted straight from their planes (value: full-range luma).
+_PLANAR_420 = {"yuv420p": False, "yuvj420p": True}
+#: Limited-range ("MPEG", 16-235) luma to the full range 0-255, the mapping FFmpeg's swscale
+#: uses for yuv420p -> gray8 (identical for every value).
+_LIMITED_TO_FULL = np.clip(np.round((np.arange(256) - 16) * 255 / 219), 0, 255).astype(np.uint8)
+
+
+def _plane(frame, k: int) -> np.ndarray:
+    """Plane ``k`` of a decoded frame as a (height, width) view of the decoder's memory."""
+    plane = frame.planes[k]
+    rows = np.frombuffer(plane, np.uint8, count=plane.line_size * plane.height)
+    return rows.reshape(plane.height, plane.line_size)[:, :plane.width]
+
+
+def _convert_planar_420(frame, *, gray: bool, roi: tuple[int, int, int, int] | None) -> np.ndarray:
+    """Luma or BGR pixels of a yuv420p frame, converted only inside ``roi``.
+
+    Converting the whole picture costs about as much as decoding it, so the crop is taken from
+    the planes first. Luma is the Y plane mapped to full range exactly as swscale maps it; BGR
+    is OpenCV's BT.601 limited-range conversion (each 2x2 block shares its chroma sample), so
+    a crop is always the same pixels as the crop of the whole converted picture. Full-range
+    colour (yuvj420p) and odd frame sizes go through swscale.
+    """
+    width, height = frame.width, frame.height
+    x0, y0, x1, y1 = roi if roi is not None else (0, 0, width, height)
+    full_range = _PLANAR_420[frame.format.name] or frame.color_range == 2
+    if gray:
+        luma = _plane(frame, 0)[y0:y1, x0:x1]
+        # cv2.LUT writes a new contiguous array: the decoder's buffer is not kept alive
+        return np.ascontiguousarray(luma) if full_range else cv2.LUT(luma, _LIMITED_TO_FULL)
+    if full_range or width % 2 or height % 2:
+        image = frame.to_ndarray(format="bgr24")
+        return image[y0:y1, x0:x1].copy() if roi is not None else image
+    # the enclosing even-aligned block, so that chroma rows/columns line up with luma pairs
+    ex0, ey0 = x0 - x0 % 2, y0 - y0 % 2
+    ex1, ey1 = x1 + x1 % 2, y1 + y1 % 2
+    planes = (_plane(frame, 0)[ey0:ey1, ex0:ex1],
+              _plane(frame, 1)[ey0 // 2:ey1 // 2, ex0 // 2:ex1 // 2],
+              _plane(frame, 2)[ey0 // 2:ey1 // 2, ex0 // 2:ex1 // 2])
+    i420 = np.concatenate([p.ravel() for p in planes]).reshape(-1, ex1 - ex0)
+    bgr = cv2.cvtColor(i420, cv2.COLOR_YUV2BGR_I420)
+    if (ex0, ey0, ex1, ey1) != (x0, y0, x1, y1):
+        bgr = np.ascontiguousarray(bgr[y0 - ey0:y1 - ey0, x0 - ex0:x1 - ex0])
+    return bgr
+
+
 class FrameReader(Iterator[Frame]):
     """Iterator over the frames of a stretch of video; returned by :func:`read_frames`.
 
@@ -815,6 +862,8 @@ class FrameReader(Iterator[Frame]):
         self.dropped_pts.append(seconds)
 
     def _image(self, frame) -> np.ndarray:
+        if frame.format.name in _PLANAR_420:
+            return _convert_planar_420(frame, gray=self.gray, roi=self.roi)
         image = frame.to_ndarray(format="gray" if self.gray else "bgr24")
         if self.roi is not None:
             x0, y0, x1, y1 = self.roi
@@ -869,9 +918,10 @@ def read_frames(path: PathLike, *, start: float | None = None, stop: float | Non
     gray : bool, default False
         Images of shape (H, W) (luma, full range) instead of (H, W, 3) BGR.
     roi : (x0, y0, x1, y1), optional
-        Crop in pixels, half-open (``image[y0:y1, x0:x1]``), applied after decoding and colour
-        conversion: decoding the full picture is the floor of the cost; the crop only saves
-        memory downstream.
+        Crop in pixels, half-open (``image[y0:y1, x0:x1]``). Decoding the full picture is the
+        floor of the cost, but for yuv420p video only the crop is converted (luma straight from
+        the Y plane, colour from the planes' crop), which saves most of the conversion time; the
+        pixels are the same as the crop of the whole converted picture.
     every : int, default 1
         Yield every n-th frame of the range, starting with the first (the others are decoded,
         which the codec needs, but not converted to arrays).
