@@ -102,17 +102,23 @@ def test_recording_is_one_store_with_a_blueprint(throw):
 
 
 def test_simulated_path_and_disc_pose_are_the_trajectory(throw):
-    synthetic, _, rec = throw
+    synthetic, out, rec = throw
     traj = synthetic.trajectory
     _, strips = rec.column("/world/simulated/path", "LineStrips3D:strips")
     np.testing.assert_allclose(np.array(strips[0][0]), traj.position, atol=1e-4)
     times, translation = rec.column("/world/simulated/disc", "Transform3D:translation")
-    np.testing.assert_allclose(times, traj.t, atol=1e-9)
-    np.testing.assert_allclose(np.array(translation).reshape(-1, 3), traj.position, atol=1e-4)
-    _, rotation = rec.column("/world/simulated/disc/body", "Transform3D:mat3x3")
+    # From the timeline's start (before the release) the disc waits at its release state.
+    assert out.start < 0
+    np.testing.assert_allclose(times, np.concatenate([[out.start], traj.t]), atol=1e-9)
+    translation = np.array(translation).reshape(-1, 3)
+    np.testing.assert_allclose(translation[1:], traj.position, atol=1e-4)
+    np.testing.assert_allclose(translation[0], traj.position[0], atol=1e-4)
+    times, rotation = rec.column("/world/simulated/disc/body", "Transform3D:mat3x3")
+    assert times[0] == pytest.approx(out.start)
     # rerun stores 3x3 matrices column-major: the columns of body->field are the body axes.
     columns = np.array(rotation).reshape(-1, 3, 3)
-    np.testing.assert_allclose(columns[:, 2], traj.body_axes[:, 2], atol=1e-5)   # disc normal
+    np.testing.assert_allclose(columns[1:, 2], traj.body_axes[:, 2], atol=1e-5)   # disc normal
+    np.testing.assert_allclose(columns[0, 2], traj.body_axes[0, 2], atol=1e-5)
     _, mesh = rec.column("/world/simulated/disc/body", "Mesh3D:vertex_positions")
     vertices = np.array(mesh[0])
     assert vertices[:, :2].max() == pytest.approx(0.211 / 2, rel=0.02)
@@ -151,27 +157,47 @@ def test_measured_path_and_monte_carlo(throw):
     assert "3.0 m/s toward 20°" in labels[0][0]
 
 
+def _shown_at(times, t: float) -> int:
+    """Index of the row on screen at time t (the last one at or before it)."""
+    return int(np.searchsorted(np.asarray(times), t + 1e-12, side="right")) - 1
+
+
 def test_video_frames_sit_at_video_time_minus_that_cameras_release(throw):
     synthetic, out, rec = throw
+    window = recording.RecordingSettings().near_window
+    # the timeline starts at the near window's start, or where the drone copy's first frame is
+    assert window[0] <= out.start < window[0] + 1.0 / SMALL["drone_fps"]
     for role in ("back", "side", "ground", "drone"):
         camera = synthetic.review.camera(role)
         times, stamps = rec.column(f"/world/cameras/{role}/video", "VideoFrameReference:timestamp")
+        times = np.array(times)
         copy = out.path.parent / "review" / f"01_{role}_review.mp4"
         info = probe(copy)
         assert info.codec == "av1"
         assert info.width == (160 if role == "drone" else 96)
         source_pts = read_timestamps(copy) + (info.start_time - probe(camera.video).start_time)
-        np.testing.assert_allclose(times, source_pts - RELEASE_TIMES[role], atol=2e-6, err_msg=role)
+        # Each logged frame references the copy's frame by its own timestamp...
+        copy_nanos = np.round((source_pts - source_pts[0]) * 1e9)
+        logged = np.searchsorted(copy_nanos, np.array(stamps).ravel() - 1000)
+        assert np.all(np.diff(logged) == 1), role
+        # ...at its video time minus the camera's release (the release frame moved to 0, the
+        # frame on screen at the timeline's start moved to the start).
+        expected = source_pts[logged] - RELEASE_TIMES[role]
+        release_row = int(np.flatnonzero(np.abs(source_pts[logged] - camera.pts[camera.release_frame]) < 1e-6)[0])
+        expected[release_row] = min(expected[release_row], 0.0)
+        expected[0] = max(expected[0], out.start)
+        np.testing.assert_allclose(times, expected, atol=2e-6, err_msg=role)
+        assert times[0] == pytest.approx(out.start)       # every camera has a frame where the viewer opens
         # The release frame of the source is the frame the viewer shows at time 0.
-        release_frame_pts = camera.pts[camera.release_frame]
-        at_zero = int(np.argmin(np.abs(np.array(times))))
-        assert source_pts[at_zero] == pytest.approx(release_frame_pts, abs=1e-6)
-        assert np.all(np.diff(np.array(stamps).ravel()) > 0)
+        assert _shown_at(times, 0.0) == release_row
+        assert np.all(np.diff(times) > 0)
         if role != "drone":
-            assert min(times) == pytest.approx(-0.4, abs=1.0 / SMALL["near_fps"])
-            assert max(times) <= 0.8
+            assert max(times) <= window[1] + 1e-9
         _, blob = rec.column(f"/world/cameras/{role}/video", "AssetVideo:blob")
         assert len(blob[0][0]) == copy.stat().st_size
+        # Past its end the copy's last frame stays, marked as held.
+        end_times, labels = rec.column(f"/world/cameras/{role}/overlays/footage_end", "Points2D:labels")
+        assert end_times[0] > times[-1] and "last frame held" in labels[0][0]
 
 
 def test_release_marker_is_at_time_zero_on_the_release_frame(throw):
@@ -179,9 +205,10 @@ def test_release_marker_is_at_time_zero_on_the_release_frame(throw):
     for role in ("back", "side", "ground", "drone"):
         camera = synthetic.review.camera(role)
         times, _ = rec.column(f"/world/cameras/{role}/overlays/release", "Boxes2D:half_sizes")
-        expected = camera.pts[camera.release_frame] - camera.release_time
+        # on the release frame, which the viewer shows from time 0 at the latest
+        expected = min(camera.pts[camera.release_frame] - camera.release_time, 0.0)
         assert times == [pytest.approx(expected, abs=1e-9)]
-        assert abs(times[0]) < 0.5 / SMALL["near_fps"] + 1e-9
+        assert -0.5 / SMALL["near_fps"] - 1e-9 < times[0] <= 0.0
         _, labels = rec.column(f"/world/cameras/{role}/overlays/release/label", "Points2D:labels")
         assert f"frame {camera.release_frame}" in labels[0][0]
         clear_times, _ = rec.column(f"/world/cameras/{role}/overlays/release", "Clear:is_recursive")
@@ -195,12 +222,19 @@ def test_detections_are_scaled_to_the_review_copy(throw):
     scale = info.width / probe(camera.video).width
     assert scale == pytest.approx(0.6)
     times, centres = rec.column("/world/cameras/side/overlays/detection/centre", "Points2D:positions")
-    found = camera.found
-    assert len(times) == len(camera.frames)         # one row per frame, empty where not found
+    # one row per detection frame from the timeline's start on, empty where not found
+    kept = camera.pts - camera.release_time >= out.start - 1e-9
+    assert len(times) == int(kept.sum())
+    found = camera.found[kept]
+    centre = camera.centre[kept]
     logged = [np.array(c) for c in centres]
+    assert found.any() and (~found).any()
     for i in np.flatnonzero(found)[:20]:
-        np.testing.assert_allclose(logged[i].reshape(-1, 2)[0], camera.centre[i] * scale, atol=1e-3)
+        np.testing.assert_allclose(logged[i].reshape(-1, 2)[0], centre[i] * scale, atol=1e-3)
     assert all(len(logged[i]) == 0 for i in np.flatnonzero(~found))
+    # the release frame's detection is on screen at time 0 with the release frame
+    release_row = int(np.flatnonzero(camera.frames[kept] == camera.release_frame)[0])
+    assert _shown_at(times, 0.0) == release_row
     _, pinhole = rec.column("/world/cameras/side", "Pinhole:image_from_camera")
     K = np.array(pinhole[0]).reshape(3, 3).T               # column-major
     np.testing.assert_allclose(K[0, 0], camera.camera.K[0, 0] * scale, rtol=1e-6)
@@ -214,10 +248,12 @@ def test_detections_are_scaled_to_the_review_copy(throw):
     np.testing.assert_allclose(np.array(roll[0][0]), back.roll_line[0] * scale, atol=1e-3)
     ground = synthetic.review.camera("ground")
     times, plate = rec.column("/world/cameras/ground/overlays/plate_line", "LineStrips2D:strips")
-    i = int(np.flatnonzero(np.isfinite(ground.plate_angle) & ground.found)[0])
+    kept = ground.pts - ground.release_time >= out.start - 1e-9
+    angles = ground.plate_angle[kept]
+    i = int(np.flatnonzero(np.isfinite(angles) & ground.found[kept])[0])
     segment = np.array(plate[i][0])
     direction = segment[1] - segment[0]
-    assert math.atan2(direction[1], direction[0]) == pytest.approx(ground.plate_angle[i], abs=1e-3)
+    assert math.atan2(direction[1], direction[0]) == pytest.approx(angles[i], abs=1e-3)
     drone = synthetic.review.camera("drone")
     _, gcp = rec.column("/world/cameras/drone/overlays/control_points", "Points2D:positions")
     assert np.array(gcp[0]).shape == drone.control_points.shape
@@ -316,7 +352,7 @@ def test_a_ready_review_copy_is_logged_as_it_is(throw, tmp_path):
     _, blob = rec.column("/world/cameras/side/video", "AssetVideo:blob")
     assert bytes(blob[0][0]) == ready.read_bytes()
     times, _ = rec.column("/world/cameras/side/video", "VideoFrameReference:timestamp")
-    assert min(times) == pytest.approx(-0.4, abs=1.0 / SMALL["near_fps"])
+    assert min(times) == pytest.approx(recording.RecordingSettings().near_window[0], abs=1.0 / SMALL["near_fps"])
 
 
 def test_unknown_release_time_shows_the_video_from_its_start(tmp_path):
@@ -327,10 +363,16 @@ def test_unknown_release_time_shows_the_video_from_its_start(tmp_path):
     out = recording.write_throw_recording(review, tmp_path / "04.rrd")
     rec = Recording(out.path)
     times, _ = rec.column("/world/cameras/side/video", "VideoFrameReference:timestamp")
-    assert times[0] == pytest.approx(0.0)
-    assert len(times) == len(read_timestamps(side.video))
+    # shown from its first frame at the timeline's start, a near window's length of it
+    window = recording.RecordingSettings().near_window
+    assert out.start == pytest.approx(window[0])
+    assert times[0] == pytest.approx(out.start)
+    source = read_timestamps(side.video)
+    assert len(times) == int(np.count_nonzero(source < window[1] - window[0]))
+    np.testing.assert_allclose(times, source[:len(times)] - source[0] + out.start, atol=2e-6)
     status = rec.text("/world/cameras/side/status")
     assert "release: UNKNOWN" in status and "release not detected" in status
+    assert "recording's start" in status
     assert set(out.cameras) == {"back", "side", "ground", "drone"}
     assert out.cameras["back"] == "no camera data was given for this throw"
     assert "no parameters were measured" in rec.text("/info/parameters")
@@ -346,6 +388,8 @@ def test_rejects_bad_arguments(tmp_path, throw):
         recording.write_throw_recording(ThrowReview(throw="9"), tmp_path / "x.rrd", connect=5)
     with pytest.raises(ValueError, match="near_window"):
         recording.RecordingSettings(near_window=(1.0, -1.0))
+    with pytest.raises(ValueError, match="start <= 0 < stop"):
+        recording.RecordingSettings(near_window=(0.1, 0.3))
 
 
 # ------------------------------------------------------------------------------ session
@@ -448,3 +492,22 @@ def test_connect_follows_rerun_conventions():
         assert len(sinks) == 1 and url is None
     sinks, _ = recording._sinks_for("rerun+http://127.0.0.1:9877/proxy", False)
     assert len(sinks) == 1
+
+
+def test_from_track_with_angles_not_per_frame_keeps_detections_and_says_so(throw, caplog):
+    class Track:
+        frames = np.arange(4)
+        pts = np.arange(4) / 240.0
+        centre = np.full((4, 2), 50.0)
+        axes = np.full((4, 2), 5.0)
+        angle = np.float64(0.3)                  # one angle, not one per frame
+        found = np.ones(4, bool)
+        release_time, release_frame, status = 1.0 / 240.0, 1, "ok"
+        overlays = {"velocity_line": np.array([[0.0, 0.0], [1.0, 1.0]])}
+
+    camera = CameraReview.from_track("ground", Track(), video="ground.mp4")
+    assert "ellipse angles not given per frame" in camera.status
+    assert np.isnan(camera.angle).all() and camera.angle.shape == (4,)
+    np.testing.assert_array_equal(camera.centre, Track.centre)
+    assert camera.release_frame == 1
+    assert any("not one per frame" in r.getMessage() for r in caplog.records)

@@ -121,13 +121,17 @@ class RecordingSettings:
 
     Parameters
     ----------
-    near_window : (float, float), default (-0.4, 0.8)
+    near_window : (float, float), default (-0.1, 0.25)
         Stretch of the back, side and ground footage kept in the review copy, s relative to
-        that camera's release.
-    drone_margin : (float, float), default (0.5, 1.0)
+        that camera's release (``start <= 0 < stop``). A near camera sees the disc for about
+        0.15 s after the release; the copies are the main cost of a recording, so they hold
+        only this stretch. ``near_window[0]`` is also where the recording's timeline starts
+        (the viewer opens there, so every camera has a frame at that moment).
+    drone_margin : (float, float), default (0.1, 0.5)
         The drone copy runs from ``margin[0]`` s before the release to ``margin[1]`` s after
-        the landing (the simulated or measured flight time).
-    near_max_width, drone_max_width : int, default 480, 800
+        the landing (the simulated or measured flight time). Drone frames before the
+        timeline's start are not logged, except the one on screen at the start.
+    near_max_width, drone_max_width : int, default 480, 640
         Review-copy widths in px (the source is never upscaled).
     crf : int, default 38
         SVT-AV1 quality (1-63, higher = smaller).
@@ -139,10 +143,10 @@ class RecordingSettings:
         Vertices of a drawn detection ellipse.
     """
 
-    near_window: tuple[float, float] = (-0.4, 0.8)
-    drone_margin: tuple[float, float] = (0.5, 1.0)
+    near_window: tuple[float, float] = (-0.1, 0.25)
+    drone_margin: tuple[float, float] = (0.1, 0.5)
     near_max_width: int = 480
-    drone_max_width: int = 800
+    drone_max_width: int = 640
     crf: int = 38
     preset: str = "13"
     jobs: int = 4
@@ -150,8 +154,9 @@ class RecordingSettings:
 
     def __post_init__(self) -> None:
         lo, hi = self.near_window
-        if not (lo < hi):
-            raise ValueError(f"RecordingSettings.near_window: expected (start, stop) with start < stop, got {self.near_window}")
+        if not (lo <= 0.0 < hi):
+            raise ValueError("RecordingSettings.near_window: expected (start, stop) s around the release with "
+                             f"start <= 0 < stop, got {self.near_window}")
         if min(self.drone_margin) < 0:
             raise ValueError(f"RecordingSettings.drone_margin: expected margins >= 0 s, got {self.drone_margin}")
         for name in ("near_max_width", "drone_max_width", "jobs", "ellipse_points"):
@@ -173,12 +178,16 @@ class RecordingOutput:
         gRPC URL a viewer can connect to when ``serve=True``.
     cameras : dict
         Role -> ``"video"`` (footage logged) or the reason it is missing.
+    start : float
+        First time point of the timeline, s relative to the release (where the viewer opens);
+        0 for a session recording.
     """
 
     path: Path
     seconds: float
     url: str | None = None
     cameras: dict = dataclasses.field(default_factory=dict)
+    start: float = 0.0
 
 
 def camera_entity(role: str) -> str:
@@ -231,10 +240,13 @@ class _Copy:
 
 
 def _window(camera: CameraReview, review: ThrowReview, settings: RecordingSettings) -> tuple[float | None, float | None]:
-    """Stretch of the source clock to copy, s."""
+    """Stretch of the source clock to copy, s (None: from the start / to the end)."""
     release = camera.release_time
     if not math.isfinite(release):
-        return None, None
+        if camera.role == "drone":
+            return None, None          # no path: the whole clip shows why
+        # unknown release: a near window's length from the first frame
+        return None, settings.near_window[1] - settings.near_window[0]
     if camera.role == "drone":
         flight = 0.0
         if review.simulated is not None:
@@ -270,16 +282,74 @@ def _make_copy(camera: CameraReview, review: ThrowReview, settings: RecordingSet
                  None if source.fps is None else float(source.fps))
 
 
+def _origin(camera: CameraReview, copy: _Copy, start: float) -> float:
+    """Video time shown at time 0: the camera's release, or (release unknown) the time that
+    puts the copy's first frame at the timeline's ``start``."""
+    if math.isfinite(camera.release_time):
+        return camera.release_time
+    return float(copy.source_pts[0]) - start
+
+
+def _release_frame_pts(camera: CameraReview, copy: _Copy) -> float | None:
+    """Video time of the camera's release frame in the copy, s: the given release frame if the
+    copy holds it, else the copied frame nearest the release time; None if the release is unknown."""
+    if not math.isfinite(camera.release_time) or not len(copy.source_pts):
+        return None
+    at = np.flatnonzero(camera.frames == camera.release_frame) if camera.release_frame >= 0 else []
+    if len(at):
+        pts = float(camera.pts[at[0]])
+        if np.min(np.abs(copy.source_pts - pts)) < 1e-6:
+            return pts
+    return float(copy.source_pts[int(np.argmin(np.abs(copy.source_pts - camera.release_time)))])
+
+
+def _release_at_zero(times: np.ndarray, pts: np.ndarray, release_pts: float | None) -> np.ndarray:
+    """``times`` with the release frame's row (video time ``release_pts``) at ``min(t, 0)``.
+
+    A camera is aligned by its sub-frame release time, so its release frame sits up to half a
+    frame after 0; moving it to 0 makes every camera show its release frame at time 0 (the
+    frame before it then shows for less than a frame period). The row is not moved if that would
+    put it at or before the previous row (a release frame that is not the one nearest 0).
+    """
+    times = np.array(times, dtype=float)
+    if release_pts is None or not len(times):
+        return times
+    hit = np.flatnonzero(np.abs(np.asarray(pts, dtype=float) - release_pts) < 1e-6)
+    if len(hit):
+        i = int(hit[0])
+        moved = min(times[i], 0.0)
+        if i == 0 or times[i - 1] < moved:
+            times[i] = moved
+    return times
+
+
+def _timeline_start(review: ThrowReview, copies: dict[str, _Copy], settings: RecordingSettings) -> float:
+    """First time point of a throw's timeline, s (<= 0).
+
+    The viewer opens a recording at its first time point and has no setting for another, so
+    the timeline starts where every review copy with a known release has a frame:
+    ``near_window[0]``, later when a copy starts later (never after the release).
+    """
+    start = settings.near_window[0]
+    for role, copy in copies.items():
+        release = review.camera(role).release_time
+        if math.isfinite(release) and len(copy.source_pts):
+            start = max(start, float(copy.source_pts[0]) - release)
+    return min(start, 0.0)
+
+
 # --------------------------------------------------------------------------- throw recording
 class _ThrowLogger:
     """Logs one ThrowReview into a recording stream."""
 
     def __init__(self, rec: rr.RecordingStream, review: ThrowReview, settings: RecordingSettings,
-                 prefix: str = "") -> None:
+                 prefix: str = "", start: float = 0.0) -> None:
         self.rec = rec
         self.review = review
         self.settings = settings
         self.prefix = prefix
+        #: first time point of the timeline, s (nothing is logged before it)
+        self.start = start
 
     def path(self, entity: str) -> str:
         return f"{self.prefix}{entity}"
@@ -341,8 +411,12 @@ class _ThrowLogger:
         # so its grid stays horizontal) and, under it, the body with the disc's attitude.
         disc = self.path("world/simulated/disc")
         body = f"{disc}/body"
-        rec.send_columns(disc, indexes=[_time_column(sim.t)],
-                         columns=rr.Transform3D.columns(translation=sim.position))
+        # From the timeline's start to the release the disc waits at its release state, so the
+        # field and the close-up show it from the first moment the viewer opens at.
+        held = [0] * (self.start < 0.0) + list(range(len(sim.t)))
+        t_disc = np.concatenate([[self.start], sim.t]) if self.start < 0.0 else sim.t
+        rec.send_columns(disc, indexes=[_time_column(t_disc)],
+                         columns=rr.Transform3D.columns(translation=sim.position[held]))
         rec.log(f"{disc}/marker", rr.Points3D([[0.0, 0.0, 0.0]], colors=[_COLORS["disc"]],
                                               radii=rr.Radius.ui_points(7.0)), static=True)
         mesh = _disc_mesh(self.review.disc_diameter)
@@ -352,15 +426,15 @@ class _ThrowLogger:
                                     vertex_normals=normals, albedo_factor=_COLORS["disc"]), static=True)
         rec.log(f"{body}/normal", rr.Arrows3D(vectors=[[0.0, 0.0, 0.25]], colors=[(255, 255, 255)],
                                               radii=0.006, labels=["normal"]), static=True)
-        rec.send_columns(body, indexes=[_time_column(sim.t)],
-                         columns=rr.Transform3D.columns(mat3x3=np.transpose(sim.body_axes, (0, 2, 1))))
+        rec.send_columns(body, indexes=[_time_column(t_disc)],
+                         columns=rr.Transform3D.columns(mat3x3=np.transpose(sim.body_axes[held], (0, 2, 1))))
         # Velocity direction (0.35 m) and, where there is wind, the air flow: the angle between the
         # disc plane and the velocity is the angle of attack.
         direction = sim.velocity / np.maximum(np.linalg.norm(sim.velocity, axis=1, keepdims=True), 1e-9)
         rec.log(f"{disc}/velocity", rr.Arrows3D.from_fields(colors=[_COLORS["velocity"]], radii=0.006,
                                                             labels=["velocity"]), static=True)
-        rec.send_columns(f"{disc}/velocity", indexes=[_time_column(sim.t)],
-                         columns=rr.Arrows3D.columns(vectors=direction * 0.35))
+        rec.send_columns(f"{disc}/velocity", indexes=[_time_column(t_disc)],
+                         columns=rr.Arrows3D.columns(vectors=direction[held] * 0.35))
 
         def series(entity: str, values: np.ndarray, name: str, color) -> None:
             rec.log(self.path(entity), rr.SeriesLines(colors=[color], names=[name], widths=[2.0]), static=True)
@@ -418,8 +492,7 @@ class _ThrowLogger:
         if copy is None:
             self._status(camera, None, reason or "no footage")
             return reason or "no footage"
-        release = camera.release_time
-        origin = release if math.isfinite(release) else float(copy.source_pts[0])
+        origin = _origin(camera, copy, self.start)
         video = f"{entity}/video"
         asset = rr.AssetVideo(path=copy.path)
         rec.log(video, asset, static=True)
@@ -429,49 +502,68 @@ class _ThrowLogger:
             log.warning("%s camera: rerun sees %d frames in the review copy, PyAV %d; using PyAV's "
                         "timestamps", camera.role, len(nanos), len(copy.source_pts))
             nanos = np.round((copy.source_pts - copy.source_pts[0]) * 1e9).astype(np.int64)
-        frame_times = copy.source_pts - origin
+        release_pts = _release_frame_pts(camera, copy)
+        frame_times = _release_at_zero(copy.source_pts - origin, copy.source_pts, release_pts)
+        # Frames before the timeline's start are not logged, except the one on screen at the
+        # start, which is logged at the start (so the viewer, opening there, shows a frame).
+        first = max(0, int(np.searchsorted(frame_times, self.start + 1e-9, side="right")) - 1)
+        frame_times = frame_times[first:].copy()
+        nanos = nanos[first:]
+        frame_times[0] = max(frame_times[0], self.start)
         rec.send_columns(video, indexes=[_time_column(frame_times)],
                          columns=rr.VideoFrameReference.columns_nanos(nanos))
-        # Past the end of the review copy the view goes blank instead of holding the last frame.
+        # Past the end of the review copy the last frame stays on screen, marked as such (a
+        # black view would look broken at the landing, long after the near copies end).
         period = float(np.median(np.diff(frame_times))) if len(frame_times) > 1 else 1.0 / (copy.source_fps or 30.0)
+        w, h = copy.size
         rec.set_time(TIMELINE, duration=float(frame_times[-1]) + period)
-        rec.log(video, rr.Clear(recursive=False))
+        rec.log(f"{entity}/overlays/footage_end",
+                rr.Points2D([[0.03 * w, 0.93 * h]], colors=[(200, 200, 200)], radii=rr.Radius.ui_points(1.0),
+                            labels=[f"end of footage ({frame_times[-1]:+.2f} s): last frame held"],
+                            show_labels=True, draw_order=52.0))
         rec.reset_time()
-        self._overlays(camera, entity, scale, origin, copy)
+        self._overlays(camera, entity, scale, origin, copy, frame_times, release_pts)
         self._status(camera, copy, "")
         return "video"
 
     def _overlays(self, camera: CameraReview, entity: str, scale: np.ndarray, origin: float,
-                  copy: _Copy) -> None:
+                  copy: _Copy, frame_times: np.ndarray, release_pts: float | None) -> None:
         rec = self.rec
         over = f"{entity}/overlays"
-        n = len(camera.frames)
-        t = camera.pts - origin
+        t_all = _release_at_zero(camera.pts - origin, camera.pts, release_pts)
+        # per-frame overlays only from the timeline's start (the static track shows them all)
+        keep = t_all >= self.start - 1e-9
+        t = t_all[keep]
+        n = len(t)
+        if len(camera.frames):
+            found_all = camera.found & np.all(np.isfinite(camera.centre), axis=1)
+            track = _split_finite(np.where(found_all[:, None], camera.centre * scale, np.nan))
+            if track:
+                rec.log(f"{over}/track", rr.LineStrips2D(track, colors=[_COLORS["track"]], radii=rr.Radius.ui_points(0.7),
+                                                         draw_order=20.0), static=True)
         if n:
-            found = camera.found & np.all(np.isfinite(camera.centre), axis=1)
-            centre = camera.centre * scale
-            axes = camera.axes * scale        # anisotropic scaling of a rotated ellipse is
+            found = found_all[keep]
+            centre = camera.centre[keep] * scale
+            axes = camera.axes[keep] * scale  # anisotropic scaling of a rotated ellipse is
             # approximated by scaling the semi-axes; review copies keep the aspect ratio.
+            angle = camera.angle[keep]
             lengths = found.astype(np.int64)
             rec.log(f"{over}/detection/centre",
                     rr.Points2D.from_fields(colors=[_COLORS["detection"]], radii=rr.Radius.ui_points(2.5), draw_order=30.0),
                     static=True)
             rec.send_columns(f"{over}/detection/centre", indexes=[_time_column(t)],
                              columns=rr.Points2D.columns(positions=centre[found].reshape(-1, 2)).partition(lengths))
-            strips = [_ellipse(centre[i], axes[i], float(camera.angle[i]), self.settings.ellipse_points)
-                      for i in np.flatnonzero(found & np.all(np.isfinite(axes), axis=1))]
-            ellipse_ok = (found & np.all(np.isfinite(axes), axis=1)).astype(np.int64)
+            drawable = found & np.all(np.isfinite(axes), axis=1) & np.isfinite(angle)
+            strips = [_ellipse(centre[i], axes[i], float(angle[i]), self.settings.ellipse_points)
+                      for i in np.flatnonzero(drawable)]
+            ellipse_ok = drawable.astype(np.int64)
             rec.log(f"{over}/detection/ellipse",
                     rr.LineStrips2D.from_fields(colors=[_COLORS["detection"]], radii=rr.Radius.ui_points(1.0), draw_order=31.0),
                     static=True)
             if strips:
                 rec.send_columns(f"{over}/detection/ellipse", indexes=[_time_column(t)],
                                  columns=rr.LineStrips2D.columns(strips=strips).partition(ellipse_ok))
-            track = _split_finite(np.where(found[:, None], centre, np.nan))
-            if track:
-                rec.log(f"{over}/track", rr.LineStrips2D(track, colors=[_COLORS["track"]], radii=rr.Radius.ui_points(0.7),
-                                                         draw_order=20.0), static=True)
-        self._release_marker(camera, over, scale, origin, copy)
+        self._release_marker(camera, over, scale, copy, frame_times, release_pts)
         for name, lines, color in (("velocity_line", camera.velocity_line, _COLORS["velocity"]),
                                    ("roll_line", camera.roll_line, _COLORS["roll"]),
                                    ("plate_line", camera.plate_line, _COLORS["plate"])):
@@ -482,17 +574,21 @@ class _ThrowLogger:
             if len(scaled) == 1:
                 rec.log(f"{over}/{name}", rr.LineStrips2D([scaled[0]], colors=[color], radii=rr.Radius.ui_points(1.5),
                                                           labels=[labels], draw_order=40.0), static=True)
-            else:
+            elif n:
+                scaled = scaled[keep]
                 ok = np.all(np.isfinite(scaled.reshape(len(scaled), -1)), axis=1)
                 rec.log(f"{over}/{name}", rr.LineStrips2D.from_fields(colors=[color], radii=rr.Radius.ui_points(1.5),
                                                                       draw_order=40.0), static=True)
-                rec.send_columns(f"{over}/{name}", indexes=[_time_column(t)],
-                                 columns=rr.LineStrips2D.columns(strips=list(scaled[ok])).partition(ok.astype(np.int64)))
+                if ok.any():
+                    rec.send_columns(f"{over}/{name}", indexes=[_time_column(t)],
+                                     columns=rr.LineStrips2D.columns(strips=list(scaled[ok])).partition(ok.astype(np.int64)))
         if camera.plate_angle is not None and n:
-            half = np.where(np.isfinite(camera.axes[:, 0]), camera.axes[:, 0] * 1.3, 20.0)
-            direction = np.column_stack([np.cos(camera.plate_angle), np.sin(camera.plate_angle)])
-            ends = np.stack([camera.centre - direction * half[:, None],
-                             camera.centre + direction * half[:, None]], axis=1) * scale
+            semi = camera.axes[keep, 0]
+            half = np.where(np.isfinite(semi), semi * 1.3, 20.0)
+            plate = camera.plate_angle[keep]
+            direction = np.column_stack([np.cos(plate), np.sin(plate)])
+            ends = np.stack([camera.centre[keep] - direction * half[:, None],
+                             camera.centre[keep] + direction * half[:, None]], axis=1) * scale
             ok = np.all(np.isfinite(ends.reshape(n, -1)), axis=1)
             rec.log(f"{over}/plate_line", rr.LineStrips2D.from_fields(colors=[_COLORS["plate"]], radii=rr.Radius.ui_points(1.5),
                                                                       draw_order=40.0), static=True)
@@ -505,7 +601,7 @@ class _ThrowLogger:
                                                     radii=rr.Radius.ui_points(1.5), labels=["tracked path"], draw_order=35.0),
                     static=True)
             if camera.path_pts is not None:
-                ok = np.all(np.isfinite(path), axis=1)
+                ok = np.all(np.isfinite(path), axis=1) & (camera.path_pts - origin >= self.start - 1e-9)
                 rec.log(f"{over}/path_position", rr.Points2D.from_fields(colors=[_COLORS["path"]], radii=rr.Radius.ui_points(4.0),
                                                                          draw_order=36.0), static=True)
                 if ok.any():
@@ -518,16 +614,16 @@ class _ThrowLogger:
                     static=True)
         self._simulated_in_camera(camera, over, scale)
 
-    def _release_marker(self, camera: CameraReview, over: str, scale: np.ndarray, origin: float,
-                        copy: _Copy) -> None:
-        """Frame border + label on the release frame only, and a static mark of the release position."""
-        if not math.isfinite(camera.release_time):
+    def _release_marker(self, camera: CameraReview, over: str, scale: np.ndarray, copy: _Copy,
+                        frame_times: np.ndarray, release_pts: float | None) -> None:
+        """Frame border + label while the release frame is on screen (from time 0), and a static
+        mark of the release position."""
+        if not math.isfinite(camera.release_time) or release_pts is None:
             return
         rec = self.rec
         at = np.flatnonzero(camera.frames == camera.release_frame) if camera.release_frame >= 0 else []
-        t_release = float(camera.pts[at[0]] - origin) if len(at) else 0.0
-        later = copy.source_pts - origin
-        later = later[later > t_release + 1e-9]
+        t_release = max(min(float(release_pts - camera.release_time), 0.0), self.start)
+        later = frame_times[frame_times > t_release + 1e-9]
         t_clear = float(later[0]) if len(later) else t_release + (1.0 / (copy.source_fps or 30.0))
         w, h = copy.size
         frame_text = f"frame {camera.release_frame}" if camera.release_frame >= 0 else "frame ?"
@@ -577,7 +673,7 @@ class _ThrowLogger:
 
     def _status(self, camera: CameraReview, copy: _Copy | None, reason: str) -> None:
         entity = self.path(f"{camera_entity(camera.role)}/status")
-        self.rec.log(entity, rr.TextDocument(_camera_text(camera, copy, reason), media_type="text/markdown"),
+        self.rec.log(entity, rr.TextDocument(_camera_text(camera, copy, reason, self.start), media_type="text/markdown"),
                      static=True)
 
     # -- documents
@@ -630,7 +726,7 @@ def _disc_mesh(diameter: float):
     return _MESHES[key]
 
 
-def _camera_text(camera: CameraReview, copy: _Copy | None, reason: str) -> str:
+def _camera_text(camera: CameraReview, copy: _Copy | None, reason: str, start: float = 0.0) -> str:
     role = camera.role
     if copy is None:
         lines = [f"# {role} camera MISSING", "", f"**{role}**: {reason or camera.missing or 'no footage'}"]
@@ -645,8 +741,12 @@ def _camera_text(camera: CameraReview, copy: _Copy | None, reason: str) -> str:
     if math.isfinite(camera.release_time):
         frame = f"frame {camera.release_frame}" if camera.release_frame >= 0 else "frame unknown"
         lines.append(f"- release: {camera.release_time:.4f} s video time ({frame}) = time 0")
+        late = float(copy.source_pts[0]) - camera.release_time - start
+        if late > 1e-6:
+            lines.append(f"- the footage starts {late:.3f} s after the recording's start (no frame before)")
     else:
-        lines.append("- release: UNKNOWN — the video is shown from its first copied frame at time 0")
+        lines.append(f"- release: UNKNOWN — the video is shown from its first copied frame at the "
+                     f"recording's start ({start:+.2f} s)")
     n = len(camera.frames)
     if n:
         lines.append(f"- disc found in {int(np.count_nonzero(camera.found))} of {n} frames")
@@ -715,7 +815,8 @@ def parameters_markdown(review: ThrowReview) -> str:
 
 
 # ------------------------------------------------------------------------------- blueprints
-def throw_blueprint(review: ThrowReview, cameras: dict[str, str] | None = None) -> rrb.Blueprint:
+def throw_blueprint(review: ThrowReview, cameras: dict[str, str] | None = None, *,
+                    start: float | None = None) -> rrb.Blueprint:
     """The layout a throw's recording opens with.
 
     Parameters
@@ -723,6 +824,9 @@ def throw_blueprint(review: ThrowReview, cameras: dict[str, str] | None = None) 
     review : ThrowReview
     cameras : dict, optional
         Role -> ``"video"`` or reason (from logging); by default from the review.
+    start : float, optional
+        First time point of the timeline, s; the time series show the flight from there to
+        the landing (default: ``RecordingSettings().near_window[0]``).
 
     Returns
     -------
@@ -744,13 +848,15 @@ def throw_blueprint(review: ThrowReview, cameras: dict[str, str] | None = None) 
     exclude = []
     for role in ROLES:
         exclude += [f"- /{camera_entity(role)}/video", f"- /{camera_entity(role)}/overlays/**"]
-    field_contents = ["+ /world/**", *exclude]
+    # the disc's normal and velocity arrows (25-35 cm) only clutter a 70 m field: close-up only
+    field_contents = ["+ /world/**", *exclude, "- /world/simulated/disc/body/normal", "- /world/simulated/disc/velocity"]
     sim = review.simulated
     if sim is not None:
         end = sim.position[-1]
         target = [float(end[0]) * 0.5, float(end[1]) * 0.5, 0.0]
         reach = max(20.0, float(np.hypot(end[0], end[1])))
-        eye = rrb.EyeControls3D(kind="Orbital", position=[-0.1 * reach, target[1] - 0.5 * reach, 0.3 * reach],
+        # from behind and beside the thrower, high enough to see the cameras and the landing area
+        eye = rrb.EyeControls3D(kind="Orbital", position=[-0.25 * reach, target[1] - 0.65 * reach, 0.35 * reach],
                                 look_target=target, eye_up=[0.0, 0.0, 1.0])
     else:
         eye = rrb.EyeControls3D(kind="Orbital", position=[-30.0, -40.0, 30.0], look_target=[30.0, 0.0, 0.0],
@@ -763,12 +869,23 @@ def throw_blueprint(review: ThrowReview, cameras: dict[str, str] | None = None) 
                                                                  look_target=[0.0, 0.0, 0.0],
                                                                  eye_up=[0.0, 0.0, 1.0]),
                                   line_grid=rrb.LineGrid3D(visible=True, spacing=0.1))
+    # The plots show the whole flight whatever the time cursor, linked so they zoom together.
+    first = RecordingSettings().near_window[0] if start is None else float(start)
+    last = sim.flight_time if sim is not None else 5.0
+    axis = rrb.TimeAxis(link="LinkToGlobal", view_range=rrb.TimeRange(
+        start=rrb.TimeRangeBoundary.absolute(seconds=first), end=rrb.TimeRangeBoundary.absolute(seconds=last)))
+
+    def plot(origin: str, name: str, legend: bool = False) -> rrb.TimeSeriesView:
+        # a legend only where two series share a plot (a single one is named by the title)
+        return rrb.TimeSeriesView(origin=origin, name=name, axis_x=axis,
+                                  plot_legend=rrb.PlotLegend(corner="LeftBottom" if legend else None, visible=legend))
+
     plots = rrb.Grid(
-        rrb.TimeSeriesView(origin="plots/speed", name="speed (m/s)"),
-        rrb.TimeSeriesView(origin="plots/height", name="height (m)"),
-        rrb.TimeSeriesView(origin="plots/angles", name="angle of attack, roll (deg)"),
-        rrb.TimeSeriesView(origin="plots/roll_rate", name="roll rate (rad/s)"),
-        rrb.TimeSeriesView(origin="plots/forces", name="lift, drag (N)"),
+        plot("plots/speed", "speed (m/s)"),
+        plot("plots/height", "height (m)"),
+        plot("plots/angles", "angle of attack, roll (deg)", legend=True),
+        plot("plots/roll_rate", "roll rate (rad/s)"),
+        plot("plots/forces", "lift, drag (N)", legend=True),
         grid_columns=5,
     )
     documents = rrb.Tabs(
@@ -877,10 +994,11 @@ def write_throw_recording(review: ThrowReview, path: str | os.PathLike[str], *,
             folder = Path(review_dir)
             folder.mkdir(parents=True, exist_ok=True)
         copies, errors = _review_copies(review, settings, folder)
+        start = _timeline_start(review, copies, settings)
         tmp = stack.enter_context(atomic_path(path))
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"throw-{review.throw}")
         rec.set_sinks(rr.FileSink(str(tmp)))
-        logger = _ThrowLogger(rec, review, settings)
+        logger = _ThrowLogger(rec, review, settings, start=start)
         logger.log_field()
         cameras = {}
         for role in ROLES:
@@ -889,7 +1007,7 @@ def write_throw_recording(review: ThrowReview, path: str | os.PathLike[str], *,
         logger.log_simulated()
         logger.log_measured()
         logger.log_documents(cameras)
-        blueprint = throw_blueprint(review, cameras)
+        blueprint = throw_blueprint(review, cameras, start=start)
         rec.send_blueprint(blueprint, make_active=True, make_default=True)
         rec.flush()
         rec.disconnect()
@@ -897,7 +1015,7 @@ def write_throw_recording(review: ThrowReview, path: str | os.PathLike[str], *,
     seconds = time.perf_counter() - started
     log.info("%s: throw %s recording written in %.2f s (cameras: %s)", path, review.throw, seconds,
              ", ".join(f"{r}={'ok' if s == 'video' else 'missing'}" for r, s in cameras.items()))
-    return RecordingOutput(path=path, seconds=seconds, url=url, cameras=cameras)
+    return RecordingOutput(path=path, seconds=seconds, url=url, cameras=cameras, start=start)
 
 
 def _review_copies(review: ThrowReview, settings: RecordingSettings, folder: Path) -> tuple[dict, dict]:

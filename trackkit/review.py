@@ -19,6 +19,7 @@ Examples
 
 from __future__ import annotations
 
+import logging
 import math
 import types
 from collections.abc import Iterable, Mapping
@@ -35,6 +36,8 @@ __all__ = [
     "SimulatedPath",
     "ThrowReview",
 ]
+
+log = logging.getLogger(__name__)
 
 #: Camera roles in the order the recording lays them out.
 ROLES: tuple[str, ...] = ("back", "side", "ground", "drone")
@@ -287,15 +290,26 @@ class CameraReview:
             fields_["plate_angle" if plate.ndim == 1 else "plate_line"] = plate
         fields_.update(overlays)
         status = str(getattr(track, "status", "") or "")
+        status = "" if status == "ok" else status
+        frames = np.asarray(track.frames)
+        angle = np.asarray(track.angle, dtype=float)
+        if angle.shape != frames.shape:
+            # A track whose per-frame ellipse angles are not one per frame (a producer bug): keep
+            # its detections and release, draw no ellipses, and say so in the camera's status.
+            log.warning("%s camera: the track's angle has shape %s, not one per frame %s; ellipses "
+                         "are not drawn", role, angle.shape, frames.shape)
+            note = f"ellipse angles not given per frame (shape {angle.shape}); ellipses not drawn"
+            status = f"{status}; {note}" if status else note
+            angle = np.full(frames.shape, np.nan)
         return cls(
             role=role,
             camera=camera if camera is not None else getattr(track, "camera", None),
             video=video if video is not None else getattr(track, "video", None),
-            status="" if status == "ok" else status,
+            status=status,
             release_time=float(getattr(track, "release_time", math.nan)),
             release_frame=int(getattr(track, "release_frame", -1)),
-            frames=track.frames, pts=track.pts, centre=track.centre, axes=track.axes,
-            angle=track.angle, found=track.found, **fields_,
+            frames=frames, pts=track.pts, centre=track.centre, axes=track.axes,
+            angle=angle, found=track.found, **fields_,
         )
 
 
