@@ -291,16 +291,25 @@ def _origin(camera: CameraReview, copy: _Copy, start: float) -> float:
 
 
 def _release_frame_pts(camera: CameraReview, copy: _Copy) -> float | None:
-    """Video time of the camera's release frame in the copy, s: the given release frame if the
-    copy holds it, else the copied frame nearest the release time; None if the release is unknown."""
+    """Video time of the camera's release frame in the copy, s; None if the release is unknown.
+
+    The given release frame if the copy holds it and it is the frame nearest the release time
+    (within half a frame period), else the copied frame nearest the release time.
+    """
     if not math.isfinite(camera.release_time) or not len(copy.source_pts):
         return None
+    nearest = float(copy.source_pts[int(np.argmin(np.abs(copy.source_pts - camera.release_time)))])
+    given = _given_release_pts(camera)
+    if given is not None and np.min(np.abs(copy.source_pts - given)) < 1e-6 and \
+            abs(given - camera.release_time) <= abs(nearest - camera.release_time) + 1e-6:
+        return given
+    return nearest
+
+
+def _given_release_pts(camera: CameraReview) -> float | None:
+    """Video time of the producer's release frame (from the detections), or None."""
     at = np.flatnonzero(camera.frames == camera.release_frame) if camera.release_frame >= 0 else []
-    if len(at):
-        pts = float(camera.pts[at[0]])
-        if np.min(np.abs(copy.source_pts - pts)) < 1e-6:
-            return pts
-    return float(copy.source_pts[int(np.argmin(np.abs(copy.source_pts - camera.release_time)))])
+    return float(camera.pts[at[0]]) if len(at) else None
 
 
 def _release_at_zero(times: np.ndarray, pts: np.ndarray, release_pts: float | None) -> np.ndarray:
@@ -518,7 +527,7 @@ class _ThrowLogger:
         w, h = copy.size
         rec.set_time(TIMELINE, duration=float(frame_times[-1]) + period)
         rec.log(f"{entity}/overlays/footage_end",
-                rr.Points2D([[0.03 * w, 0.93 * h]], colors=[(200, 200, 200)], radii=rr.Radius.ui_points(1.0),
+                rr.Points2D([[0.5 * w, 0.94 * h]], colors=[(200, 200, 200)], radii=rr.Radius.ui_points(1.0),
                             labels=[f"end of footage ({frame_times[-1]:+.2f} s): last frame held"],
                             show_labels=True, draw_order=52.0))
         rec.reset_time()
@@ -626,8 +635,14 @@ class _ThrowLogger:
         later = frame_times[frame_times > t_release + 1e-9]
         t_clear = float(later[0]) if len(later) else t_release + (1.0 / (copy.source_fps or 30.0))
         w, h = copy.size
-        frame_text = f"frame {camera.release_frame}" if camera.release_frame >= 0 else "frame ?"
-        label = f"RELEASE {frame_text} @ {camera.release_time:.4f} s"
+        given = _given_release_pts(camera)
+        if given is not None and abs(given - release_pts) > 1e-6:
+            # the producer's release frame is not the one nearest its release time: say so
+            label = (f"RELEASE @ {camera.release_time:.4f} s (given frame {camera.release_frame} is "
+                     f"{(given - camera.release_time) * 1000:+.0f} ms off)")
+        else:
+            frame_text = f"frame {camera.release_frame}" if camera.release_frame >= 0 else "frame ?"
+            label = f"RELEASE {frame_text} @ {camera.release_time:.4f} s"
         rec.set_time(TIMELINE, duration=t_release)
         rec.log(f"{over}/release", rr.Boxes2D(mins=[[2.0, 2.0]], sizes=[[w - 4.0, h - 4.0]],
                                               colors=[_COLORS["release"]], radii=rr.Radius.ui_points(3.0),
@@ -741,6 +756,10 @@ def _camera_text(camera: CameraReview, copy: _Copy | None, reason: str, start: f
     if math.isfinite(camera.release_time):
         frame = f"frame {camera.release_frame}" if camera.release_frame >= 0 else "frame unknown"
         lines.append(f"- release: {camera.release_time:.4f} s video time ({frame}) = time 0")
+        given, shown = _given_release_pts(camera), _release_frame_pts(camera, copy)
+        if given is not None and shown is not None and abs(given - shown) > 1e-6:
+            lines.append(f"- the given release frame is {(given - camera.release_time) * 1000:+.1f} ms from the "
+                         f"release time; the frame nearest the release time ({shown:.4f} s) is shown at time 0")
         late = float(copy.source_pts[0]) - camera.release_time - start
         if late > 1e-6:
             lines.append(f"- the footage starts {late:.3f} s after the recording's start (no frame before)")
@@ -832,7 +851,8 @@ def throw_blueprint(review: ThrowReview, cameras: dict[str, str] | None = None, 
     -------
     rerun.blueprint.Blueprint
         Left: the four cameras (2x2; a missing camera shows its status text) over the time
-        series. Right: the 3D field, the disc close-up and the parameter document.
+        series. Right: the 3D field beside the disc close-up, over the parameter document
+        (tabs: cameras and each camera's state).
     """
     if cameras is None:
         cameras = {role: "video" if review.camera(role).present else review.camera(role).missing
@@ -853,10 +873,10 @@ def throw_blueprint(review: ThrowReview, cameras: dict[str, str] | None = None, 
     sim = review.simulated
     if sim is not None:
         end = sim.position[-1]
-        target = [float(end[0]) * 0.5, float(end[1]) * 0.5, 0.0]
+        target = [float(end[0]) * 0.42, float(end[1]) * 0.42, 0.0]
         reach = max(20.0, float(np.hypot(end[0], end[1])))
-        # from behind and beside the thrower, high enough to see the cameras and the landing area
-        eye = rrb.EyeControls3D(kind="Orbital", position=[-0.25 * reach, target[1] - 0.65 * reach, 0.35 * reach],
+        # from behind and beside the thrower, far enough to see the cameras and the landing area
+        eye = rrb.EyeControls3D(kind="Orbital", position=[-0.45 * reach, target[1] - 0.75 * reach, 0.4 * reach],
                                 look_target=target, eye_up=[0.0, 0.0, 1.0])
     else:
         eye = rrb.EyeControls3D(kind="Orbital", position=[-30.0, -40.0, 30.0], look_target=[30.0, 0.0, 0.0],
@@ -896,8 +916,9 @@ def throw_blueprint(review: ThrowReview, cameras: dict[str, str] | None = None, 
     )
     layout = rrb.Horizontal(
         rrb.Vertical(rrb.Grid(*views, grid_columns=2), plots, row_shares=[3.0, 1.2]),
-        rrb.Vertical(field_view, rrb.Horizontal(disc_view, documents, column_shares=[1.0, 1.6]),
-                     row_shares=[1.3, 1.0]),
+        # the parameter table is wide (value, ±, unit, provenance, note): it gets the full width
+        rrb.Vertical(rrb.Horizontal(field_view, disc_view, column_shares=[2.4, 1.0]), documents,
+                     row_shares=[1.25, 1.0]),
         column_shares=[1.25, 1.0],
     )
     return rrb.Blueprint(layout, rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
