@@ -511,3 +511,27 @@ def test_from_track_with_angles_not_per_frame_keeps_detections_and_says_so(throw
     np.testing.assert_array_equal(camera.centre, Track.centre)
     assert camera.release_frame == 1
     assert any("not one per frame" in r.getMessage() for r in caplog.records)
+
+
+def test_unknown_release_is_said_on_the_view(tmp_path):
+    synthetic = synthetic_review(tmp_path / "videos", throw="07", **SMALL)
+    side = synthetic.review.camera("side")
+    unknown = CameraReview(role="side", camera=side.camera, video=side.video,
+                           status="inconsistent with the other cameras")
+    out = recording.write_throw_recording(ThrowReview(throw="07", cameras=[unknown]), tmp_path / "07.rrd")
+    _, labels = Recording(out.path).column("/world/cameras/side/overlays/note", "Points2D:labels")
+    assert labels[0][0] == "release UNKNOWN: shown from the first frame — inconsistent with the other cameras"
+
+
+def test_release_marker_on_the_frame_nearest_the_release_when_the_given_frame_is_not(throw, tmp_path):
+    synthetic, out, _ = throw
+    side = synthetic.review.camera("side")
+    off = dataclasses.replace(side, release_frame=side.release_frame + 3,
+                              review_video=out.path.parent / "review" / "01_side_review.mp4")
+    result = recording.write_throw_recording(ThrowReview(throw="08", cameras=[off]), tmp_path / "08.rrd")
+    rec = Recording(result.path)
+    times, _ = rec.column("/world/cameras/side/overlays/release", "Boxes2D:half_sizes")
+    assert -0.5 / SMALL["near_fps"] - 1e-9 < times[0] <= 0.0
+    _, labels = rec.column("/world/cameras/side/overlays/release/label", "Points2D:labels")
+    assert f"given frame {side.release_frame + 3} is +" in labels[0][0]
+    assert "the given release frame is +" in rec.text("/world/cameras/side/status")

@@ -531,6 +531,15 @@ class _ThrowLogger:
                             labels=[f"end of footage ({frame_times[-1]:+.2f} s): last frame held"],
                             show_labels=True, draw_order=52.0))
         rec.reset_time()
+        if not math.isfinite(camera.release_time) or camera.status:
+            # said on the view itself, not only in the status tab
+            note = "release UNKNOWN: shown from the first frame" if not math.isfinite(camera.release_time) else ""
+            if camera.status:
+                note = f"{note} — {camera.status}" if note else camera.status
+            note = note if len(note) <= 90 else note[:87] + "..."
+            rec.log(f"{entity}/overlays/note",
+                    rr.Points2D([[0.5 * w, 0.06 * h]], colors=[_COLORS["missing"]], radii=rr.Radius.ui_points(1.0),
+                                labels=[note], show_labels=True, draw_order=53.0), static=True)
         self._overlays(camera, entity, scale, origin, copy, frame_times, release_pts)
         self._status(camera, copy, "")
         return "video"
@@ -885,7 +894,7 @@ def throw_blueprint(review: ThrowReview, cameras: dict[str, str] | None = None, 
                                    line_grid=rrb.LineGrid3D(visible=True, spacing=10.0))
     disc_view = rrb.Spatial3DView(origin="world/simulated/disc", name="disc close-up",
                                   contents=["+ /world/simulated/disc/**"],
-                                  eye_controls=rrb.EyeControls3D(kind="Orbital", position=[-0.45, -0.45, 0.25],
+                                  eye_controls=rrb.EyeControls3D(kind="Orbital", position=[-0.6, -0.6, 0.35],
                                                                  look_target=[0.0, 0.0, 0.0],
                                                                  eye_up=[0.0, 0.0, 1.0]),
                                   line_grid=rrb.LineGrid3D(visible=True, spacing=0.1))
