@@ -163,6 +163,26 @@ class RecordingSettings:
             if getattr(self, name) < 1:
                 raise ValueError(f"RecordingSettings.{name}: expected >= 1, got {getattr(self, name)}")
 
+    def near_copy_window(self, release_time: float) -> tuple[float | None, float]:
+        """Stretch of a near camera's video its review copy holds, on the video's clock, s.
+
+        Parameters
+        ----------
+        release_time : float
+            The camera's release time on its own clock, s; NaN when unknown.
+
+        Returns
+        -------
+        (start, stop) : (float or None, float)
+            ``release + near_window`` (start clipped at 0); with the release unknown, a near
+            window's length from the first frame (start None), which the recording shows from
+            its timeline's start. ``start, stop`` go to ``trackkit.video.transcode_review_copy``.
+        """
+        lo, hi = self.near_window
+        if not math.isfinite(release_time):
+            return None, hi - lo
+        return max(0.0, release_time + lo), release_time + hi
+
 
 @dataclass(frozen=True)
 class RecordingOutput:
@@ -245,8 +265,7 @@ def _window(camera: CameraReview, review: ThrowReview, settings: RecordingSettin
     if not math.isfinite(release):
         if camera.role == "drone":
             return None, None          # no path: the whole clip shows why
-        # unknown release: a near window's length from the first frame
-        return None, settings.near_window[1] - settings.near_window[0]
+        return settings.near_copy_window(release)
     if camera.role == "drone":
         flight = 0.0
         if review.simulated is not None:
@@ -254,9 +273,8 @@ def _window(camera: CameraReview, review: ThrowReview, settings: RecordingSettin
         if review.measured_t is not None and len(review.measured_t):
             flight = max(flight, float(np.nanmax(review.measured_t)))
         start, stop = release - settings.drone_margin[0], release + flight + settings.drone_margin[1]
-    else:
-        start, stop = release + settings.near_window[0], release + settings.near_window[1]
-    return max(0.0, start), stop
+        return max(0.0, start), stop
+    return settings.near_copy_window(release)
 
 
 def _make_copy(camera: CameraReview, review: ThrowReview, settings: RecordingSettings, folder: Path) -> _Copy:
