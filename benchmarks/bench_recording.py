@@ -3,18 +3,24 @@
 Renders a synthetic throw at realistic footage sizes (three near cameras at 240 fps, a drone at
 30 fps), then times
 
+* ``decode``: decoding every frame of the four videos (PyAV, threaded, no pixel conversion, as
+  ``benchmarks/bench_process.py`` measures it): the floor of any processing of the throw;
 * ``processing``: what any processing of the throw must at least do: decode every frame of the
-  four videos (the estimators look at each one), simulate the throw and run the Monte Carlo
-  (500 samples, the pipeline's default). The real pipeline also detects the disc in each frame,
-  so this is a lower bound and the ratio below an upper bound;
-* ``recording_cold``: :func:`trackkit.recording.write_throw_recording` from the source videos:
-  it decodes the stretch around the release again and encodes the AV1 review copies, then logs
-  overlays, the 3D field, series, documents and the blueprint;
-* ``recording_teed``: the same when the pipeline hands over review copies it encoded while it
-  decoded the footage anyway (``CameraReview.review_video``): the cost is the AV1 encoding of
-  the already-decoded frames (``tee_encode``, timed here on frames held in memory) plus logging.
+  four videos and touch its pixels, simulate the throw and run the Monte Carlo (500 samples,
+  the pipeline's default). The real pipeline also detects the disc in each frame, so this is a
+  lower bound and the ratios to it upper bounds;
+* ``recording_cold``: :func:`trackkit.recording.write_throw_recording` from the source videos
+  alone: it decodes the stretch around the release again and encodes the AV1 review copies,
+  then logs overlays, the 3D field, series, documents and the blueprint;
+* ``recording_pipeline``: what ``trackkit process`` pays: the near cameras' copies transcoded
+  from their sources (``near_transcode``: decoding again, in background threads in the
+  pipeline), the drone copy encoded from the frames its single pass decodes anyway
+  (``drone_tee_encode``, timed here on frames held in memory), and the recording step itself,
+  which logs the ready copies (``recording_log``).
 
-Prints one JSON object; ``ratio_*`` = recording / processing (target <= 0.20).
+Prints one JSON object: ``ratio_*`` = cost / processing (target <= 0.20) and
+``*_to_decode`` = cost / decode (the recording should stay well under 0.20 of it, as the
+processing itself gets faster). Timings are the best of ``--repeat`` runs.
 
 Usage: ``.venv/bin/python benchmarks/bench_recording.py [--small] [--repeat N]``
 """
@@ -30,14 +36,14 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import simcore  # noqa: E402
+from bench_process import decode_seconds  # noqa: E402
 from test_recording_support import synthetic_review  # noqa: E402
 from trackkit import recording  # noqa: E402
-from trackkit.video import VideoWriter, probe, read_frames  # noqa: E402
+from trackkit.video import VideoWriter, probe, read_frames, transcode_review_copy  # noqa: E402
 
 
 def processing_seconds(review) -> float:
@@ -57,26 +63,37 @@ def processing_seconds(review) -> float:
     return time.perf_counter() - started
 
 
-def tee_encode_seconds(review, copies: Path, settings) -> float:
-    """Time to encode the review copies from frames already decoded (as a teeing pipeline would)."""
-    total = 0.0
+def near_transcode_seconds(review, folder: Path, settings: recording.RecordingSettings) -> dict[str, float]:
+    """Per near camera: its review copy transcoded from the source, as the pipeline makes it."""
+    seconds = {}
     for role, camera in review.cameras.items():
-        if camera.video is None:
+        if role == "drone" or camera.video is None:
             continue
-        copy = probe(copies / f"{review.throw}_{role}_review.mp4")
-        source = probe(camera.video)
-        start = copy.start_time - source.start_time
-        stop = start + copy.duration + 1e-6
-        with read_frames(camera.video, start=start, stop=stop) as frames:
-            held = [(frame.pts, frame.image) for frame in frames]
-        width = settings.drone_max_width if role == "drone" else settings.near_max_width
+        start, stop = settings.near_copy_window(camera.release_time)
         started = time.perf_counter()
-        with VideoWriter(copies / f"tee_{role}.mp4", source.fps or 30, codec="av1", crf=settings.crf,
-                         preset=settings.preset, max_width=width, time_base=source.time_base) as writer:
-            for pts, image in held:
-                writer.write(image, pts=pts)
-        total += time.perf_counter() - started
-    return total
+        transcode_review_copy(camera.video, folder / f"{review.throw}_{role}_review.mp4",
+                              max_width=settings.near_max_width, codec="av1", start=start, stop=stop,
+                              crf=settings.crf, preset=settings.preset, strict=False)
+        seconds[role] = time.perf_counter() - started
+    return seconds
+
+
+def drone_tee_seconds(review, folder: Path, settings: recording.RecordingSettings) -> float:
+    """The drone copy encoded from decoded frames held in memory (as the teeing drone pass does)."""
+    camera = review.cameras["drone"]
+    source = probe(camera.video)
+    flight = review.simulated.flight_time
+    start = max(0.0, camera.release_time - settings.drone_margin[0])
+    stop = camera.release_time + flight + settings.drone_margin[1]
+    with read_frames(camera.video, start=start, stop=stop, raw=True) as frames:
+        held = [(frame.pts, frame.image) for frame in frames]
+    started = time.perf_counter()
+    with VideoWriter(folder / f"{review.throw}_drone_review.mp4", source.fps or 30, codec="av1", crf=settings.crf,
+                     preset=settings.preset, max_width=settings.drone_max_width,
+                     time_base=source.time_base) as writer:
+        for pts, image in held:
+            writer.write(image, pts=pts)
+    return time.perf_counter() - started
 
 
 def main() -> None:
@@ -89,39 +106,57 @@ def main() -> None:
              if args.small else
              dict(near_size=(1280, 720), drone_size=(1920, 1080), near_fps=240.0, drone_fps=30.0,
                   near_duration=2.5))
+    settings = recording.RecordingSettings()
     with tempfile.TemporaryDirectory(prefix="bench-recording-") as tmp:
         folder = Path(tmp)
         started = time.perf_counter()
         synthetic = synthetic_review(folder / "videos", monte_carlo_samples=500, **sizes)
         render = time.perf_counter() - started
         review = synthetic.review
+        videos = [c.video for c in review.cameras.values() if c.video is not None]
+        decode = min(sum(decode_seconds(v)[0] for v in videos) for _ in range(args.repeat))
         processing = min(processing_seconds(review) for _ in range(args.repeat))
         cold = []
         for i in range(args.repeat):
-            out = recording.write_throw_recording(review, folder / f"throw_{i}.rrd",
-                                                  review_dir=folder / "copies")
+            out = recording.write_throw_recording(review, folder / f"throw_{i}.rrd", review_dir=folder / "cold")
             cold.append(out.seconds)
             size = out.path.stat().st_size
-        tee = tee_encode_seconds(review, folder / "copies", recording.RecordingSettings())
-        teed_review = dataclasses.replace(review, cameras={
-            role: dataclasses.replace(c, review_video=folder / "copies" / f"{review.throw}_{role}_review.mp4")
+        copies = folder / "copies"
+        copies.mkdir()
+        near_runs = [near_transcode_seconds(review, copies, settings) for _ in range(args.repeat)]
+        near = min(near_runs, key=lambda runs: sum(runs.values()))
+        tee = min(drone_tee_seconds(review, copies, settings) for _ in range(args.repeat))
+        ready = dataclasses.replace(review, cameras={
+            role: dataclasses.replace(c, review_video=copies / f"{review.throw}_{role}_review.mp4")
             for role, c in review.cameras.items() if c.video is not None})
-        teed = min(recording.write_throw_recording(teed_review, folder / f"teed_{i}.rrd").seconds
-                   for i in range(args.repeat))
-        videos = {role: f"{probe(c.video).width}x{probe(c.video).height}@{float(probe(c.video).fps):g}fps,"
-                        f"{probe(c.video).frame_count}fr"
-                  for role, c in review.cameras.items() if c.video is not None}
+        logged = min(recording.write_throw_recording(ready, folder / f"ready_{i}.rrd").seconds
+                     for i in range(args.repeat))
+        pipeline = sum(near.values()) + tee + logged
+        footage = {}
+        for role, c in review.cameras.items():
+            if c.video is not None:
+                info = probe(c.video)
+                footage[role] = f"{info.width}x{info.height}@{float(info.fps):g}fps,{info.frame_count}fr"
         print(json.dumps({
             "benchmark": "recording",
-            "footage": videos,
+            "footage": footage,
+            "settings": {"near_window_s": list(settings.near_window), "near_max_width": settings.near_max_width,
+                         "drone_max_width": settings.drone_max_width, "drone_margin_s": list(settings.drone_margin),
+                         "crf": settings.crf, "preset": settings.preset},
             "render_s": round(render, 2),
+            "decode_s": round(decode, 3),
             "processing_s": round(processing, 3),
             "recording_cold_s": round(min(cold), 3),
             "recording_cold_runs_s": [round(v, 3) for v in cold],
-            "tee_encode_s": round(tee, 3),
-            "recording_teed_s": round(teed + tee, 3),
+            "near_transcode_s": {k: round(v, 3) for k, v in near.items()},
+            "drone_tee_encode_s": round(tee, 3),
+            "recording_log_s": round(logged, 3),
+            "recording_pipeline_s": round(pipeline, 3),
             "ratio_cold": round(min(cold) / processing, 3),
-            "ratio_teed": round((teed + tee) / processing, 3),
+            "ratio_pipeline": round(pipeline / processing, 3),
+            "cold_to_decode": round(min(cold) / decode, 3),
+            "pipeline_to_decode": round(pipeline / decode, 3),
+            "log_to_decode": round(logged / decode, 3),
             "target_ratio": 0.2,
             "rrd_mb": round(size / 1e6, 2),
         }))

@@ -232,6 +232,16 @@ def test_detections_are_scaled_to_the_review_copy(throw):
     for i in np.flatnonzero(found)[:20]:
         np.testing.assert_allclose(logged[i].reshape(-1, 2)[0], centre[i] * scale, atol=1e-3)
     assert all(len(logged[i]) == 0 for i in np.flatnonzero(~found))
+    # the fitted ellipses, scaled, one per found frame
+    _, ellipses = rec.column("/world/cameras/side/overlays/detection/ellipse", "LineStrips2D:strips")
+    i = int(np.flatnonzero(found)[0])
+    outline = np.array(ellipses[i][0])
+    a, b = camera.axes[kept][i] * scale
+    theta = camera.angle[kept][i]
+    d = outline - centre[i] * scale
+    u = d @ np.array([math.cos(theta), math.sin(theta)])
+    v = d @ np.array([-math.sin(theta), math.cos(theta)])
+    np.testing.assert_allclose((u / a) ** 2 + (v / b) ** 2, 1.0, atol=1e-4)
     # the release frame's detection is on screen at time 0 with the release frame
     release_row = int(np.flatnonzero(camera.frames[kept] == camera.release_frame)[0])
     assert _shown_at(times, 0.0) == release_row

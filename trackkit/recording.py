@@ -224,13 +224,18 @@ def _fmt(value: float, digits: int = 2) -> str:
     return "—" if not math.isfinite(value) else f"{value:.{digits}f}"
 
 
-def _ellipse(centre: np.ndarray, axes: np.ndarray, angle: float, points: int) -> np.ndarray:
-    """(points + 1, 2) closed outline of an ellipse with semi-axes ``axes`` rotated by ``angle``."""
+def _ellipse(centre: np.ndarray, axes: np.ndarray, angle, points: int) -> np.ndarray:
+    """Closed outlines of ellipses with semi-axes ``axes`` rotated by ``angle``, vectorised.
+
+    ``centre, axes`` (..., 2) px and ``angle`` (...) rad give (..., points + 1, 2).
+    """
+    centre, axes = np.asarray(centre, dtype=float), np.asarray(axes, dtype=float)
+    angle = np.asarray(angle, dtype=float)[..., None]
     s = np.linspace(0.0, 2.0 * np.pi, points + 1)
-    c, n = math.cos(angle), math.sin(angle)
-    x = axes[0] * np.cos(s)
-    y = axes[1] * np.sin(s)
-    return np.column_stack([centre[0] + c * x - n * y, centre[1] + n * x + c * y])
+    c, n = np.cos(angle), np.sin(angle)
+    x = axes[..., 0, None] * np.cos(s)
+    y = axes[..., 1, None] * np.sin(s)
+    return np.stack([centre[..., 0, None] + c * x - n * y, centre[..., 1, None] + n * x + c * y], axis=-1)
 
 
 def _split_finite(points: np.ndarray) -> list[np.ndarray]:
@@ -590,8 +595,7 @@ class _ThrowLogger:
             rec.send_columns(f"{over}/detection/centre", indexes=[_time_column(t)],
                              columns=rr.Points2D.columns(positions=centre[found].reshape(-1, 2)).partition(lengths))
             drawable = found & np.all(np.isfinite(axes), axis=1) & np.isfinite(angle)
-            strips = [_ellipse(centre[i], axes[i], float(angle[i]), self.settings.ellipse_points)
-                      for i in np.flatnonzero(drawable)]
+            strips = list(_ellipse(centre[drawable], axes[drawable], angle[drawable], self.settings.ellipse_points))
             ellipse_ok = drawable.astype(np.int64)
             rec.log(f"{over}/detection/ellipse",
                     rr.LineStrips2D.from_fields(colors=[_COLORS["detection"]], radii=rr.Radius.ui_points(1.0), draw_order=31.0),
