@@ -5,8 +5,9 @@ Usage::
     .venv/bin/python benchmarks/bench_drone.py SESSION [SESSION ...]     # synthetic sessions
     .venv/bin/python benchmarks/bench_drone.py --render 2                   # render small ones first
 
-Per throw, the drone clip is mapped (:func:`trackkit.drone_path.clip_ground_map`, the drone's
-calibrated intrinsics when ``calibration/cameras.toml`` has them) and tracked twice: with the
+Per throw, the drone clip is mapped and tracked in the pipeline's single pass
+(:func:`trackkit.drone_path.track_drone_clip`, the drone's calibrated intrinsics when
+``calibration/cameras.toml`` has them; ``clip_s`` is its time) and the path mapped twice: with the
 *true* heights for the parallax (the tracker and mapping alone) and with a *nominal* flight
 matched to the measured flight time (no release parameters); both take the release time and
 heading from the quadratic early-track fit. A third mode, ``release_shape``, is what the pipeline
@@ -40,7 +41,7 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from trackkit.drone_path import clip_ground_map, track_drone_path  # noqa: E402
+from trackkit.drone_path import track_drone_clip  # noqa: E402
 
 TARGETS = {"path_rms_m": 0.3, "landing_m": 0.5, "yaw_deg": 0.7}
 
@@ -92,15 +93,16 @@ def bench_session(folder: Path) -> dict:
         release = tomllib.loads((throw.truth / "throw.toml").read_text())["release"]
         true_release = tomllib.loads((throw.truth / "release_times.toml").read_text())["drone"]["release_time"]
         started = time.perf_counter()
-        ground = clip_ground_map(video, gcps, camera=drone_camera, height=entry.height if entry else 100.0,
-                                 min_inliers=15)
-        map_seconds = time.perf_counter() - started
+        clip = track_drone_clip(video, gcps, camera=drone_camera, height=entry.height if entry else 100.0,
+                                release_height=throw.release_height, min_inliers=15)
+        clip_seconds = time.perf_counter() - started
+        ground, path = clip.ground, clip.path
         if not ground.ok:
             results[throw.id] = {"status": "no ground map", "message": ground.reason}
             continue
-        started = time.perf_counter()
-        path = track_drone_path(video, ground.ground_map)
-        track_seconds = time.perf_counter() - started
+        if path is None or not path.ok:
+            results[f"{folder.name}/{throw.id}"] = {"status": "no path", "message": "" if path is None else path.message}
+            continue
         true_heights = path.with_height(ground.ground_map, (truth["t"].to_numpy(), truth["z"].to_numpy()))
         nominal = path
         for _ in range(2):
@@ -120,7 +122,7 @@ def bench_session(folder: Path) -> dict:
         except ValueError as exc:
             logging.getLogger(__name__).warning("%s/%s: no release_shape mode: %s", folder.name, throw.id, exc)
         results[f"{folder.name}/{throw.id}"] = {
-            "map_s": map_seconds, "track_s": track_seconds,
+            "clip_s": clip_seconds, "frames_decoded": clip.frames_decoded,
             "true_heights": _errors(true_heights, truth, release["yaw_deg"], true_release),
             "nominal_heights": _errors(nominal, truth, release["yaw_deg"], true_release),
             "release_shape": _errors(shaped, truth, release["yaw_deg"], true_release),

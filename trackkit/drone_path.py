@@ -49,6 +49,7 @@ from typing import Any, Callable, Iterable, Sequence
 import cv2
 import numpy as np
 import pandas as pd
+from numba import njit
 from scipy.optimize import minimize_scalar
 
 logger = logging.getLogger(__name__)
@@ -317,22 +318,138 @@ def residual_score(image: np.ndarray, background: np.ndarray, *, shadow_factor_m
     -------
     ndarray, shape (H, W), float32, colour levels.
     """
-    image = np.asarray(image, dtype=np.float32)
-    background = np.asarray(background, dtype=np.float32) + 1.0
+    image = np.asarray(image)
+    background = np.asarray(background)
     if image.shape != background.shape or image.ndim != 3 or image.shape[2] != 3:
         raise ValueError(f"image and background: expected equal (H, W, 3) shapes, got {image.shape} and {background.shape}")
-    bb = np.einsum("ijk,ijk->ij", background, background)
-    bs = background.sum(axis=2)
-    ib = np.einsum("ijk,ijk->ij", image, background)
-    i1 = image.sum(axis=2)
-    # unconstrained least squares of I on [B, 1], then the bounds, alternating once
-    det = np.maximum(bb * 3.0 - bs * bs, 1e-3)
-    a = np.clip((3.0 * ib - bs * i1) / det, shadow_factor_min, 1.0)
-    b = np.clip((i1 - a * bs) / 3.0, -shadow_offset_max, 0.0)
-    a = np.clip((ib - b * bs) / bb, shadow_factor_min, 1.0)
-    b = np.clip((i1 - a * bs) / 3.0, -shadow_offset_max, 0.0)
-    residual = image - a[..., None] * background - b[..., None]
-    return np.sqrt(np.einsum("ijk,ijk->ij", residual, residual))
+    return _score_and_luma(image, background, shadow_factor_min, shadow_offset_max)[0]
+
+
+def _score_and_luma(image: np.ndarray, background: np.ndarray, shadow_factor_min: float,
+                    shadow_offset_max: float = 90.0) -> tuple[np.ndarray, np.ndarray]:
+    """(:func:`residual_score`, signed luma change ``image - background``) of equal (H, W, 3) BGR
+    arrays, float32 (H, W) each, in one pass over the pixels (numba; no GIL held)."""
+    if image.dtype != background.dtype or image.dtype not in (np.uint8, np.float32):
+        image, background = image.astype(np.float32), background.astype(np.float32)
+    return _score_kernel(np.ascontiguousarray(image), np.ascontiguousarray(background), float(shadow_factor_min),
+                         float(shadow_offset_max))
+
+
+@njit(cache=True, nogil=True)
+def _score_kernel(image, background, a_min, b_max):  # pragma: no cover - compiled
+    """Per pixel: the shadow model ``a B + b`` (least squares of I on [B, 1], then the bounds,
+    alternating once; ``B`` is the background + 1), the distance of I from it, and the BT.601
+    luma of ``I - background``."""
+    h, w = image.shape[0], image.shape[1]
+    score = np.empty((h, w), np.float32)
+    luma = np.empty((h, w), np.float32)
+    for i in range(h):
+        for j in range(w):
+            i0, i1, i2 = float(image[i, j, 0]), float(image[i, j, 1]), float(image[i, j, 2])
+            r0, r1, r2 = float(background[i, j, 0]), float(background[i, j, 1]), float(background[i, j, 2])
+            b0, b1, b2 = r0 + 1.0, r1 + 1.0, r2 + 1.0
+            bb = b0 * b0 + b1 * b1 + b2 * b2
+            bs = b0 + b1 + b2
+            ib = i0 * b0 + i1 * b1 + i2 * b2
+            isum = i0 + i1 + i2
+            det = max(bb * 3.0 - bs * bs, 1e-3)
+            a = min(max((3.0 * ib - bs * isum) / det, a_min), 1.0)
+            b = min(max((isum - a * bs) / 3.0, -b_max), 0.0)
+            a = min(max((ib - b * bs) / bb, a_min), 1.0)
+            b = min(max((isum - a * bs) / 3.0, -b_max), 0.0)
+            d0, d1, d2 = i0 - a * b0 - b, i1 - a * b1 - b, i2 - a * b2 - b
+            score[i, j] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            luma[i, j] = 0.114 * (i0 - r0) + 0.587 * (i1 - r1) + 0.299 * (i2 - r2)
+    return score, luma
+
+
+@njit(cache=True, nogil=True)
+def _yuv_box_kernel(y, u, v, x0, y0, x1, y1, full_range):  # pragma: no cover - compiled
+    """BGR float32 (y1 - y0, x1 - x0, 3) of a box of a 4:2:0 picture: BT.601, each chroma sample
+    used for its 2x2 luma block (as the decoder's own conversion does)."""
+    out = np.empty((y1 - y0, x1 - x0, 3), np.float32)
+    if full_range:
+        scale, offset, cb, cg1, cg2, cr = 1.0, 0.0, 1.772, 0.344136, 0.714136, 1.402
+    else:
+        scale, offset, cb, cg1, cg2, cr = 255.0 / 219.0, 16.0, 2.017232, 0.391762, 0.812968, 1.596027
+    for i in range(y0, y1):
+        for j in range(x0, x1):
+            luma = scale * (float(y[i, j]) - offset)
+            du = float(u[i >> 1, j >> 1]) - 128.0
+            dv = float(v[i >> 1, j >> 1]) - 128.0
+            out[i - y0, j - x0, 0] = min(max(luma + cb * du, 0.0), 255.0)
+            out[i - y0, j - x0, 1] = min(max(luma - cg1 * du - cg2 * dv, 0.0), 255.0)
+            out[i - y0, j - x0, 2] = min(max(luma + cr * dv, 0.0), 255.0)
+    return out
+
+
+class _ArrayPicture:
+    """A frame given as a BGR array (``(images, pts)`` input, or a decoder format without planes)."""
+
+    __slots__ = ("image", "shape")
+
+    def __init__(self, image: np.ndarray) -> None:
+        image = np.asarray(image)
+        if image.ndim == 2:
+            image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+        self.image = image
+        self.shape = image.shape
+
+    def bgr(self, box: tuple[int, int, int, int]) -> np.ndarray:
+        """(y1 - y0, x1 - x0, 3) BGR of ``box = (x0, y0, x1, y1)`` (a view)."""
+        x0, y0, x1, y1 = box
+        return self.image[y0:y1, x0:x1]
+
+    def grey(self) -> np.ndarray:
+        return cv2.cvtColor(self.image, cv2.COLOR_BGR2GRAY)
+
+
+#: limited-range luma (16..235) -> full-range grey, as a BGR -> grey conversion of the picture gives
+_LUMA_TO_GREY = np.clip(np.round((np.arange(256) - 16.0) * 255.0 / 219.0), 0, 255).astype(np.uint8)
+
+
+class _PlanePicture:
+    """A decoded 4:2:0 frame kept as its planes (no conversion of the whole picture).
+
+    The tracker looks at small regions only: :meth:`bgr` converts just the box asked for, and
+    the registration takes the luma plane (:meth:`grey`), so a 4K drone frame is never turned
+    into a full BGR array. The planes are views of the decoder's frame, which they keep alive.
+    """
+
+    __slots__ = ("y", "u", "v", "shape", "full_range")
+
+    def __init__(self, frame: Any) -> None:
+        w, h = frame.width, frame.height
+        planes = frame.planes
+        self.y = _plane_array(planes[0], h, w)
+        self.u = _plane_array(planes[1], (h + 1) // 2, (w + 1) // 2)
+        self.v = _plane_array(planes[2], (h + 1) // 2, (w + 1) // 2)
+        self.shape = (h, w, 3)
+        self.full_range = frame.format.name == "yuvj420p" or int(getattr(frame, "color_range", 0) or 0) == 2
+
+    def bgr(self, box: tuple[int, int, int, int]) -> np.ndarray:
+        """(y1 - y0, x1 - x0, 3) float32 BGR of ``box = (x0, y0, x1, y1)`` (inside the picture)."""
+        x0, y0, x1, y1 = (int(c) for c in box)
+        return _yuv_box_kernel(self.y, self.u, self.v, x0, y0, x1, y1, self.full_range)
+
+    def grey(self) -> np.ndarray:
+        """(H, W) uint8 full-range grey (the luma plane; limited range expanded)."""
+        return self.y.copy() if self.full_range else cv2.LUT(self.y, _LUMA_TO_GREY)
+
+
+def _plane_array(plane: Any, rows: int, columns: int) -> np.ndarray:
+    return np.frombuffer(plane, np.uint8, count=rows * plane.line_size).reshape(rows, plane.line_size)[:, :columns]
+
+
+def _picture(frame: Any) -> "_ArrayPicture | _PlanePicture":
+    """The tracker's view of a decoded frame (``av.VideoFrame``) or of a BGR/grey array."""
+    if isinstance(frame, (_ArrayPicture, _PlanePicture)):
+        return frame
+    if isinstance(frame, np.ndarray):
+        return _ArrayPicture(frame)
+    if frame.format.name in ("yuv420p", "yuvj420p"):
+        return _PlanePicture(frame)
+    return _ArrayPicture(frame.to_ndarray(format="bgr24"))
 
 
 @dataclass(frozen=True)
@@ -414,11 +531,12 @@ def _robust_threshold(score: np.ndarray, settings: DroneTrackSettings) -> tuple[
 
 # ------------------------------------------------------------------------------------ frames
 def _frame_source(video: Any, start: float | None, stop: float | None) -> Iterable[tuple[int, float, np.ndarray]]:
-    """(index, pts, BGR image) from a video path, or from a sequence of images (pts = index / fps given)."""
+    """(index, pts, picture) from a video path (the decoded ``av.VideoFrame``, converted only where
+    the tracker looks), or from a sequence of BGR images (pts = index / fps given)."""
     if isinstance(video, (str, os.PathLike)):
         from trackkit.video import read_frames
 
-        return ((f.index, f.pts, f.image) for f in read_frames(video, start=start, stop=stop, strict=False))
+        return ((f.index, f.pts, f.image) for f in read_frames(video, start=start, stop=stop, strict=False, raw=True))
     if isinstance(video, tuple) and len(video) == 2:
         images, pts = video
         return ((i, float(p), np.asarray(img)) for i, (img, p) in enumerate(zip(images, pts))
@@ -507,17 +625,29 @@ class _Warp:
     def __init__(self, ground_map: Any) -> None:
         self.ground_map = ground_map
 
-    def patch(self, reference: np.ndarray, k: int, r: int, roi: tuple[int, int, int, int]) -> np.ndarray | None:
+    def patch(self, reference: Any, k: int, r: int, roi: tuple[int, int, int, int]) -> np.ndarray | None:
+        """The reference frame's picture of the ground under ``roi`` of frame k, (h, w, 3) BGR.
+
+        Only the reference's box around the warped region is converted and sampled (a margin
+        of 2 px for the bilinear interpolation; clipped to the picture, where the border is
+        replicated as for the whole picture).
+        """
         x0, y0, x1, y1 = roi
         corners = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=np.float64)
         ground = self.ground_map.pixel_to_field(k, corners, 0.0)
         in_ref = self.ground_map.field_to_pixel(r, ground)
         if not np.all(np.isfinite(in_ref)):
             return None
-        # homography: ROI pixel (relative) -> reference pixel
-        H = cv2.getPerspectiveTransform((corners - [x0, y0]).astype(np.float32), in_ref.astype(np.float32))
-        return cv2.warpPerspective(reference, H, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                                   borderMode=cv2.BORDER_REPLICATE)
+        height, width = reference.shape[:2]
+        lo = np.floor(in_ref.min(axis=0)).astype(int) - 2
+        hi = np.ceil(in_ref.max(axis=0)).astype(int) + 3
+        bx0, by0 = min(max(int(lo[0]), 0), width - 1), min(max(int(lo[1]), 0), height - 1)
+        bx1, by1 = max(min(int(hi[0]), width), bx0 + 1), max(min(int(hi[1]), height), by0 + 1)
+        # homography: ROI pixel (relative) -> pixel of the reference box
+        H = cv2.getPerspectiveTransform((corners - [x0, y0]).astype(np.float32),
+                                        (in_ref - [bx0, by0]).astype(np.float32))
+        return cv2.warpPerspective(reference.bgr((bx0, by0, bx1, by1)), H, (x1 - x0, y1 - y0),
+                                   flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
 
 
 def _clip_roi(centre: np.ndarray, half: float, size: tuple[int, int]) -> tuple[int, int, int, int] | None:
@@ -528,9 +658,6 @@ def _clip_roi(centre: np.ndarray, half: float, size: tuple[int, int]) -> tuple[i
     if x1 - x0 < 4 or y1 - y0 < 4:
         return None
     return x0, y0, x1, y1
-
-
-_LUMA = np.array([0.114, 0.587, 0.299], np.float32)  # BGR -> luma (BT.601)
 
 
 def _score_roi(image: np.ndarray, buffer: dict[int, np.ndarray], warp: _Warp, k: int, roi,
@@ -544,19 +671,17 @@ def _score_against(image: np.ndarray, references: dict[int, np.ndarray], warp: _
                    settings) -> tuple[np.ndarray, np.ndarray] | None:
     """(score, signed luma change) of a region of frame k against the given frames (the
     minimum over them; the luma change against the first)."""
-    x0, y0, x1, y1 = roi
-    current = image[y0:y1, x0:x1]
+    current = image.bgr(roi)
     score = luma = None
     for r, reference in references.items():
         patch = warp.patch(reference, k, r, roi)
         if patch is None:
             continue
-        s = residual_score(current, patch, shadow_factor_min=settings.shadow_factor_min)
+        s, change = _score_and_luma(current, patch, settings.shadow_factor_min)
         if score is None:
-            score = s
-            luma = (current.astype(np.float32) - patch.astype(np.float32)) @ _LUMA
+            score, luma = s, change
         else:
-            score = np.minimum(score, s)
+            np.minimum(score, s, out=score)
     if score is None:
         return None
     return score, luma
@@ -781,8 +906,9 @@ class _DiscTracker:
     def acquired(self) -> bool:
         return self.confirmed is not None
 
-    def step(self, k: int, pts: float, image: np.ndarray) -> bool:
-        """Process frame ``k`` (BGR or grey image); False when the track has ended."""
+    def step(self, k: int, pts: float, image: Any) -> bool:
+        """Process frame ``k`` (a BGR or grey array, or a decoded ``av.VideoFrame``); False when
+        the track has ended."""
         if self.done:
             return False
         settings, ground_map = self.settings, self.ground_map
@@ -791,8 +917,7 @@ class _DiscTracker:
             self.end_reason = f"the ground map covers frames 0..{ground_map.frame_count - 1} only"
             self.done = True
             return False
-        if image.ndim == 2:
-            image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+        image = _picture(image)
         if self.size is None:
             self.size = (image.shape[1], image.shape[0])
         buffer = self.buffer
@@ -1456,62 +1581,31 @@ def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings:
 
 
 # ------------------------------------------------------------------------------------ ground map
-class _StridedFrames(list):
-    """Every ``stride``-th BGR frame of a video, decoded when first asked for, in order.
-
-    A ``list`` to :func:`calibration.video.iter_frames` (which takes a list of arrays), so the
-    calibration package's registration runs on a subset of the frames without holding them all
-    in memory: frame 0 is kept (the ground control points are found in it), the others are
-    decoded on the way.
-    """
-
-    def __init__(self, path: str | os.PathLike, stride: int, count: int) -> None:
-        super().__init__()
-        self._path, self._stride, self._count = Path(path), int(stride), int(count)
-        self._reader = None
-        self._next = 0
-        self._first: np.ndarray | None = None
-
-    def __len__(self) -> int:
-        return self._count
-
-    def __bool__(self) -> bool:
-        return self._count > 0
-
-    def __iter__(self):
-        return (self[i] for i in range(self._count))
-
-    def __getitem__(self, index):
-        if not isinstance(index, (int, np.integer)) or not 0 <= index < self._count:
-            raise IndexError(f"strided frame {index!r} outside 0..{self._count - 1}")
-        if index == 0 and self._first is not None:
-            return self._first
-        from trackkit.video import read_frames
-
-        if self._reader is None or index < self._next:
-            self._reader = read_frames(self._path, every=self._stride, strict=False)
-            self._next = 0
-        image = None
-        while self._next <= index:
-            frame = next(self._reader, None)
-            if frame is None:
-                raise IndexError(f"{self._path}: ended before strided frame {index}")
-            image = frame.image
-            self._next += 1
-        if index == 0:
-            self._first = image
-        return image
-
-
 def clip_ground_map(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any = None, height: float | None = None,
-                    stride: int = 3, **registration_options: Any) -> Any:
+                    stride: int = 3, start: float | None = None, stop: float | None = None,
+                    **registration_options: Any) -> Any:
     """Ground map of every frame of a drone clip, registering only every ``stride``-th frame.
 
-    The calibration package's :func:`calibration.drone.drone_ground_map` runs on every
-    ``stride``-th frame (cones in frame 0, feature registration of the others); the frames in
+    The ground control (cones) comes from frame 0 (calibration's
+    :func:`calibration.drone.drone_ground_map` with ``register=False``); every ``stride``-th
+    frame of the decoded stretch is registered to frame 0 (calibration's
+    :class:`~calibration.drone.DroneFrameRegistrar`, on the luma plane) and the frames in
     between get linearly interpolated homographies (a hovering drone drifts and turns smoothly:
     over 0.1 s the interpolation error is far below a pixel), which cuts the feature matching,
-    the costliest step, by ``stride``.
+    the costliest step, by ``stride``. This is the ground map :func:`track_drone_clip` builds
+    in its single pass (without the tracking).
+
+    Parameters
+    ----------
+    video, gcps, camera, height, stride
+        As in :func:`track_drone_clip`.
+    start, stop : float, optional
+        s on the drone clock: the stretch registered (default the whole clip; frames outside it
+        hold the nearest registered homography and are not ``registered``).
+    **registration_options
+        ``min_inliers`` and the other options of :class:`calibration.drone.DroneFrameRegistrar`
+        (``features``, ``max_features``, ``work_width``, ``ransac_px``); ``detect`` and
+        ``tolerance_px`` of :func:`calibration.drone.drone_ground_map`.
 
     Returns
     -------
@@ -1519,35 +1613,8 @@ def clip_ground_map(video: str | os.PathLike, gcps: Sequence[Any], *, camera: An
         With ``ground_map`` covering every frame of the clip (``status`` and ``reason`` as the
         calibration package reports them).
     """
-    from dataclasses import replace as _replace
-
-    from calibration.drone import DroneGroundMap, DroneRegistration, drone_ground_map
-    from trackkit.video import VideoError, read_timestamps
-
-    try:
-        count = len(read_timestamps(video, strict=False))
-    except VideoError as exc:
-        from calibration.drone import DroneGroundResult
-
-        return DroneGroundResult("failed", reason=str(exc))
-    stride = max(1, int(stride))
-    strided = _StridedFrames(video, stride, (count + stride - 1) // stride)
-    result = drone_ground_map(strided, gcps, camera=camera, height=height, **registration_options)
-    if not result.ok or result.registration is None:
-        return result
-    coarse = result.registration
-    index = np.arange(count) / stride
-    lo = np.clip(np.floor(index).astype(int), 0, coarse.frame_count - 1)
-    hi = np.clip(lo + 1, 0, coarse.frame_count - 1)
-    weight = (index - lo)[:, None, None]
-    stack = (1 - weight) * coarse.homographies[lo] + weight * coarse.homographies[hi]
-    stack /= stack[:, 2:3, 2:3]
-    registration = DroneRegistration(
-        homographies=stack, inliers=np.repeat(coarse.inliers, stride)[:count],
-        rms_px=np.repeat(coarse.rms_px, stride)[:count], registered=np.repeat(coarse.registered, stride)[:count],
-        size=coarse.size, fps=coarse.fps, warnings=coarse.warnings)
-    ground_map = DroneGroundMap.from_registration(result.ground_h, registration, camera=camera, height=height)
-    return _replace(result, ground_map=ground_map, registration=registration)
+    return _drone_pass(video, gcps, camera=camera, height=height, start=start, stop=stop, stride=stride,
+                       options=registration_options).ground
 
 
 # ------------------------------------------------------------------------------------ single pass
@@ -1666,6 +1733,7 @@ def track_drone_clip(
     release_xy: Sequence[float] = (0.0, 0.0),
     release_height: float = 1.5,
     start: float | None = None,
+    stop: float | None = None,
     settings: DroneTrackSettings | None = None,
     stride: int = 3,
     min_inliers: int = 40,
@@ -1675,12 +1743,14 @@ def track_drone_clip(
     """Ground map and disc path of a drone clip from one decoding pass.
 
     What :func:`clip_ground_map` followed by :func:`track_drone_path` computes, with each frame
-    decoded once: frame 0 gives the ground control (cones) and the registration reference; then
-    the stretch from ``start`` is decoded in order, every ``stride``-th frame is registered to
-    frame 0 (grey, calibration's :class:`~calibration.drone.DroneFrameRegistrar`), the frames in
-    between get interpolated homographies as soon as the next registered frame is in (a
-    look-ahead of ``stride`` frames), and the tracker runs on them. Decoding stops once the disc
-    has landed (or is lost) and the review copy, if asked for, has its tail.
+    decoded once and never converted whole: frame 0 gives the ground control (cones) and the
+    registration reference; then the stretch from ``start`` is decoded in order, every
+    ``stride``-th frame is registered to frame 0 on its luma plane (calibration's
+    :class:`~calibration.drone.DroneFrameRegistrar`), the frames in between get interpolated
+    homographies as soon as the next registered frame is in (a look-ahead of ``stride``
+    frames), and the tracker runs on them, converting to BGR only the regions it scores.
+    Decoding stops once the disc has landed (or is lost) and the review copy, if asked for, has
+    its tail.
 
     Parameters
     ----------
@@ -1696,6 +1766,9 @@ def track_drone_clip(
     start : float, optional
         s on the drone clock where the stretch to decode starts (default: the beginning); the
         release must come at least ``max(settings.reference_offsets)`` frames after it.
+    stop : float, optional
+        s on the drone clock where decoding stops at the latest (a track not ended by then is
+        reported as not landed).
     stride : int, default 3
         Register every n-th frame.
     min_inliers : int, default 40
@@ -1711,52 +1784,85 @@ def track_drone_clip(
     DroneClipResult
         Expected failures are values: ``ground.status``/``reason``, ``path.status``/``message``.
     """
-    from dataclasses import replace as _replace
+    tracking = (np.asarray(release_xy, dtype=np.float64).reshape(2), float(release_height),
+                settings or DroneTrackSettings())
+    return _drone_pass(video, gcps, camera=camera, height=height, start=start, stop=stop, stride=stride,
+                       options={"min_inliers": min_inliers}, tracking=tracking, review_copy=review_copy,
+                       progress=progress)
 
-    from calibration.drone import DroneFrameRegistrar, DroneGroundResult, DroneRegistration, drone_ground_map
+
+def _drone_pass(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any, height: float | None,
+                start: float | None, stop: float | None, stride: int, options: dict[str, Any],
+                tracking: tuple[np.ndarray, float, DroneTrackSettings] | None = None,
+                review_copy: ReviewCopyRequest | None = None, progress: bool | str = False) -> DroneClipResult:
+    """The single decoding pass of :func:`track_drone_clip` (``tracking`` = (release_xy,
+    release_height, settings)) or, without ``tracking``, of :func:`clip_ground_map`."""
+    from dataclasses import replace as _replace
+    from itertools import chain
+
+    from calibration.drone import (DroneFrameRegistrar, DroneGroundMap, DroneGroundResult, DroneRegistration,
+                                   drone_ground_map)
     from calibration.video import FootageError
     from trackkit.video import VideoError, VideoWriter, probe, read_frames, read_timestamps
 
-    settings = settings or DroneTrackSettings()
-    release_xy = np.asarray(release_xy, dtype=np.float64).reshape(2)
+    options = dict(options)
+    ground_options = {name: options.pop(name) for name in ("detect", "tolerance_px") if name in options}
     stride = max(1, int(stride))
     label = str(video)
     try:
         info = probe(video)
         count = len(read_timestamps(video, strict=False))
-        with read_frames(video, stop=float(info.frame_period or 0.04) / 2, strict=False) as reader:
-            first = next(reader, None)
+        head = []
+        if start is None:
+            reader = read_frames(video, stop=stop, strict=False, raw=True)
+            first = next(reader, None)  # frame 0 opens the pass
+            head = [] if first is None else [first]
+        else:
+            with read_frames(video, stop=float(info.frame_period or 0.04) / 2, strict=False, raw=True) as zero:
+                first = next(zero, None)
+            reader = read_frames(video, start=start, stop=stop, strict=False, raw=True)
     except VideoError as exc:
         return DroneClipResult(DroneGroundResult("failed", reason=str(exc)), None)
     if first is None or count == 0:
+        reader.close()
         return DroneClipResult(DroneGroundResult("failed", reason=f"{label}: no frames"), None)
-    decoded = 1
-    # ground control from frame 0 alone; the registration follows in the pass
-    ground0 = drone_ground_map([first.image], gcps, camera=camera, height=height, register=False)
-    if not ground0.ok:
-        return DroneClipResult(ground0, None, frames_decoded=decoded)
-    registrar = DroneFrameRegistrar(camera=camera, min_inliers=min_inliers, label=label)
+    decoded = 1 if start is not None else 0
+    first_picture = _picture(first.image)
+    # ground control from frame 0 alone (the one whole-frame BGR conversion); the registration follows
+    ground0 = drone_ground_map([first.image.to_ndarray(format="bgr24")], gcps, camera=camera, height=height,
+                               register=False, **ground_options)
+    registrar = DroneFrameRegistrar(camera=camera, label=label, **options)
     try:
-        _, reference_features, _ = registrar.add(cv2.cvtColor(first.image, cv2.COLOR_BGR2GRAY))
-    except FootageError as exc:
-        return DroneClipResult(_replace(ground0, status="failed", reason=f"drone registration failed: {exc}",
-                                        ground_map=None), None, frames_decoded=decoded)
-    size = (first.image.shape[1], first.image.shape[0])
-    growing = _GrowingGroundMap(count, ground0.ground_h, camera, height, size)
+        if not ground0.ok:
+            return DroneClipResult(ground0, None, frames_decoded=max(decoded, 1))
+        try:
+            _, reference_features, _ = registrar.add(first_picture.grey())
+        except FootageError as exc:
+            return DroneClipResult(_replace(ground0, status="failed", reason=f"drone registration failed: {exc}",
+                                            ground_map=None), None, frames_decoded=max(decoded, 1))
+    finally:
+        if not ground0.ok or not registrar.has_reference:
+            reader.close()
+    size = (first_picture.shape[1], first_picture.shape[0])
+    del first, first_picture
     last_strided = (count - 1) // stride
     coarse: dict[int, np.ndarray] = {0: np.eye(3)}
     good: list[int] = [0]
     stats: dict[int, tuple[int, float, bool]] = {0: (reference_features, 0.0, True)}
-    types = frame_types(video)
-    tracker = _DiscTracker(growing, release_xy=release_xy, release_height=release_height, settings=settings,
-                           weak={k for k, kind in types.items() if kind == "B"}, label=label)
-    pending: deque[tuple[int, float, np.ndarray]] = deque()
+    tracker = growing = None
+    if tracking is not None:
+        release_xy, release_height, settings = tracking
+        growing = _GrowingGroundMap(count, ground0.ground_h, camera, height, size)
+        types = frame_types(video)
+        tracker = _DiscTracker(growing, release_xy=release_xy, release_height=release_height, settings=settings,
+                               weak={k for k, kind in types.items() if kind == "B"}, label=label)
+    pending: deque[tuple[int, float, Any]] = deque()
     highest_strided = 0  # the last strided frame whose registration has been attempted
 
     writer = None
     lead: deque[tuple[float, Any]] = deque()
     copy_from = copy_until = None
-    if review_copy is not None:
+    if review_copy is not None and tracker is not None:
         fps = info.fps or 30
         writer = VideoWriter(review_copy.path, min(fps, 240), codec="av1", crf=review_copy.crf,
                              preset=review_copy.preset, max_width=review_copy.max_width, time_base=info.time_base)
@@ -1775,9 +1881,9 @@ def track_drone_clip(
         registered strided frames on both sides of a frame must be in."""
         while pending and not tracker.done and (
                 final or good[-1] >= min(pending[0][0] // stride + 1, last_strided)):
-            k, pts, image = pending.popleft()
+            k, pts, picture = pending.popleft()
             growing.set(k, _frame_homography(coarse, good, k, stride, last_strided))
-            tracker.step(k, pts, image)
+            tracker.step(k, pts, picture)
         if tracker.done:
             pending.clear()
 
@@ -1787,34 +1893,36 @@ def track_drone_clip(
 
         bar = tqdm(total=count, desc=progress if isinstance(progress, str) else "drone", unit="frame", leave=False,
                    disable=None)
-    copy_done = review_copy is None
+    copy_done = writer is None
     last_tracked_pts = None
-    reader = read_frames(video, start=start, strict=False, raw=True)
     try:
-        for frame in reader:
+        for k, pts, frame in chain(head, reader):
             decoded += 1
             if bar is not None:
                 bar.update(1)
-            k, pts, picture = frame
             if writer is not None and not copy_done:
                 if copy_from is None:
-                    lead.append((pts, small(picture)))
+                    lead.append((pts, small(frame)))
                     while lead and lead[0][0] < pts - review_copy.lead:
                         lead.popleft()
                 else:
-                    encode(pts, small(picture))
-            if not tracker.done:
-                image = picture.to_ndarray(format="bgr24")
-                if k % stride == 0 and k // stride > highest_strided:
+                    encode(pts, small(frame))
+            if tracker is None or not tracker.done:
+                strided = k % stride == 0 and k // stride > highest_strided
+                picture = _picture(frame) if strided or tracker is not None else None
+                if strided:
                     j = k // stride
-                    H, inliers, rms = registrar.add(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
+                    H, inliers, rms = registrar.add(picture.grey())
                     stats[j] = (inliers, rms, H is not None)
                     if H is not None:
                         coarse[j] = H
                         good.append(j)
                     highest_strided = j
-                pending.append((k, pts, image))
-                feed_tracker(False)
+                if tracker is not None:
+                    pending.append((k, pts, picture))
+                    feed_tracker(False)
+            if tracker is None:
+                continue
             if writer is not None and copy_from is None and tracker.acquired:
                 copy_from = tracker.track[0][1] - review_copy.lead
                 for lead_pts, lead_picture in lead:
@@ -1828,9 +1936,12 @@ def track_drone_clip(
                     copy_until = last_tracked_pts + (review_copy.tail if review_copy is not None else 0.0)
                 if copy_done or copy_from is None or pts >= copy_until:
                     break
-        if not tracker.done:
-            feed_tracker(True)  # the clip ended: the last registered frame holds
-        if reader.truncated and reader.error is not None and not tracker.done:
+        if tracker is not None and not tracker.done:
+            feed_tracker(True)  # the clip (or the stretch) ended: the last registered frame holds
+            last = reader.last_good
+            if stop is not None and not tracker.done and last is not None and last.index < count - 1:
+                tracker.end_reason = f"decoding stopped at {stop:.3f} s (the end of the stretch asked for)"
+        if reader.truncated and reader.error is not None and tracker is not None and not tracker.done:
             tracker.decoding_failed(reader.error)
     except BaseException as exc:
         if writer is not None:
@@ -1841,6 +1952,7 @@ def track_drone_clip(
         raise
     finally:
         reader.close()
+        pending.clear()
         if bar is not None:
             bar.close()
     if reader.truncated and reader.error is not None:
@@ -1861,8 +1973,6 @@ def track_drone_clip(
                         "interpolated")
     registration = DroneRegistration(stack, inliers, rms, registered, size, float(info.fps or 0.0), tuple(warnings))
     try:
-        from calibration.drone import DroneGroundMap
-
         ground_map = DroneGroundMap.from_registration(ground0.ground_h, registration, camera=camera, height=height)
     except ValueError as exc:
         if writer is not None:
@@ -1871,7 +1981,7 @@ def track_drone_clip(
                                frames_decoded=decoded)
     ground = _replace(ground0, ground_map=ground_map, registration=registration,
                       warnings=tuple(ground0.warnings) + tuple(warnings))
-    path = tracker.finish(ground_map, None)
+    path = tracker.finish(ground_map, None) if tracker is not None else None
     copy_path = None
     if writer is not None:
         if copy_from is not None and writer.frames_written:

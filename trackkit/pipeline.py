@@ -6,8 +6,8 @@ Per throw (:func:`process_throw`):
    throw's ``release = {...}`` table in session.toml gives fill parameters the cameras could not
    measure (hand-measured, as in the study);
 2. the drone path (:func:`trackkit.drone_path.track_drone_clip`: one decoding pass for the calibration package's
-   per-frame ground map of the throw's drone clip), or the throw's ``tracker.txt`` (a Tracker
-   export) when there is no drone video;
+   per-frame ground map of the throw's drone clip and the tracking, run in a thread beside step 1),
+   or the throw's ``tracker.txt`` (a Tracker export) when there is no drone video;
 3. the yaw: the near cameras' yaw and the drone path's initial heading, combined by inverse
    variance (the provenance says which and how);
 4. the simulation (simcore) with the session's wind, iterated with the drone path's parallax
@@ -448,6 +448,12 @@ def _drone_path(session: Session, throw: Throw, cameras: dict, extras: dict, rel
     return path, ground, "", clip.review_copy
 
 
+def _timed(function, *args, **kwargs) -> tuple[Any, float]:
+    """(function's result, seconds it took) - for a step run in another thread."""
+    clock = time.perf_counter()
+    return function(*args, **kwargs), time.perf_counter() - clock
+
+
 def _near_review_copies(throw: Throw, measurement, folder: Path, jobs: int = 2):
     """Start the near cameras' AV1 review copies in the background (threads: PyAV and SVT-AV1
     release the GIL, so they run beside the drone pass). Returns {role: future of Path}."""
@@ -635,7 +641,22 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
     if calibration_problem and throw.videos:
         notes.append(calibration_problem)
 
-    # ---- 1. release parameters
+    # ---- 1. the drone pass, in a thread beside the near cameras (decoding, OpenCV and the
+    # numba kernels release the GIL). Its release point is the field origin (the field frame's
+    # definition); the path is re-mapped below if the near cameras measured another one.
+    review_folder = context.out_dir / ".cache" / throw.id / "review"
+    drone_job = drone_pool = None
+    drone_notes: list[str] = []
+    nominal_xy = np.zeros(2)
+    if "drone" in throw.videos:
+        if settings.recording:
+            review_folder.mkdir(parents=True, exist_ok=True)
+        drone_pool = futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"drone-{throw.id}")
+        drone_job = drone_pool.submit(
+            _timed, _drone_path, session, throw, cameras, extras, nominal_xy, settings, drone_notes,
+            review_copy=review_folder / f"{throw.id}_drone_review.mp4" if settings.recording else None)
+
+    # ---- 2. release parameters
     clock = time.perf_counter()
     params, position, measurement = _measure_release(session, throw, cameras, calibration_problem, settings)
     timings["release_s"] = time.perf_counter() - clock
@@ -647,26 +668,30 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
             params[name] = _Parameter(table[name], unc, "session.toml release table (hand-measured"
                                       + ("" if given else ", uncertainty: the study's measurement interval") + ")", "")
     release_xy = position[:2] if np.all(np.isfinite(position[:2])) else np.zeros(2)
-    review_folder = context.out_dir / ".cache" / throw.id / "review"
     copy_pool, near_copies = (_near_review_copies(throw, measurement, review_folder) if settings.recording
                               else (None, {}))
     drone_copy = None
 
-    # ---- 2. measured path
+    # ---- 3. measured path
     clock = time.perf_counter()
     path, ground, drone_reason = None, None, ""
     measured = None
     source = ""
     drone_heading = drone_heading_unc = float("nan")
     release_time_drone = float("nan")
-    if "drone" in throw.videos:
+    if drone_job is not None:
         try:
-            path, ground, drone_reason, drone_copy = _drone_path(
-                session, throw, cameras, extras, release_xy, settings, notes,
-                review_copy=review_folder / f"{throw.id}_drone_review.mp4" if settings.recording else None)
+            (path, ground, drone_reason, drone_copy), timings["drone_s"] = drone_job.result()
         except Exception as exc:
-            logger.exception("throw %s: drone path failed", throw.id)
+            logger.error("throw %s: drone path failed: %s", throw.id, exc, exc_info=exc)
             drone_reason = f"drone path failed: {type(exc).__name__}: {exc}"
+        finally:
+            drone_pool.shutdown()
+        notes.extend(drone_notes)
+        if path is not None and not np.allclose(release_xy, nominal_xy, rtol=0.0, atol=1e-6):
+            # the release time and heading are fitted towards the measured release point
+            path = replace(path, release_point=np.asarray(release_xy, dtype=float)).with_height(
+                ground.ground_map, None, settings=settings.drone, release_height=throw.release_height)
         if path is not None:
             source = "drone"
     if path is None and throw.tracker is not None:
@@ -683,9 +708,10 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
             drone_reason = "; ".join(x for x in (drone_reason, why) if x)
     elif path is None and not drone_reason:
         drone_reason = throw.missing.get("drone", "no drone video and no tracker.txt")
-    timings["drone_s"] = time.perf_counter() - clock
+    # what the drone pass added to the throw's time after the near cameras were measured
+    timings["drone_wait_s"] = time.perf_counter() - clock
 
-    # ---- 3. simulation, iterated with the drone path's parallax
+    # ---- 4. simulation, iterated with the drone path's parallax
     from simcore import Wind, compare_paths, monte_carlo, simulate
 
     disc = throw.load_disc()
@@ -744,7 +770,7 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
         measured = pd.DataFrame({"t": path.t, "x": path.xy[:, 0], "y": path.xy[:, 1]})
     timings["simulate_s"] = time.perf_counter() - clock
 
-    # ---- 4. Monte Carlo
+    # ---- 5. Monte Carlo
     clock = time.perf_counter()
     mc = None
     mc_reason = ""
@@ -757,7 +783,7 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
             mc_reason = f"Monte Carlo failed: {type(exc).__name__}: {exc}"
     timings["monte_carlo_s"] = time.perf_counter() - clock
 
-    # ---- 5. comparison
+    # ---- 6. comparison
     clock = time.perf_counter()
     comparison = _empty_comparison_row(throw.id)
     comparison["measured_source"] = source
