@@ -231,42 +231,93 @@ FAN_SPEED_PERCENTILES = (5.0, 99.0)
 MIN_SLOW_STEP = 0.1
 
 
-def _fan_speed_range(camera, release_height: float) -> tuple[float, float]:
-    """Image speeds of a disc released near the field origin, px/s.
+def _fan_image_motion(camera, release_height: float) -> tuple[NDArray, NDArray]:
+    """Image positions and velocities of a disc released near the field origin.
 
     The same fan of releases as :func:`flight_fan` (12-36 m/s, yaw +-45 deg, pitch -10..30
     deg), each position 0-0.15 s after release moved on by 1 ms along its velocity.
 
     Returns
     -------
-    slow, fast : float, full-resolution pixels per second
-        The `FAN_SPEED_PERCENTILES` of those speeds (NaN if the release is not in view).
+    pixels : ndarray, shape (N, 2), full-resolution pixels
+        Sampled positions inside the image.
+    velocity : ndarray, shape (N, 2), full-resolution pixels per second
     """
     p0, v = _release_fan(release_height)
     dt = 1e-3
-    speeds = []
+    pixels, velocity = [], []
     for t in np.linspace(0.0, 0.15, 7):
         a = camera.project(p0 + v * t)
         b = camera.project(p0 + v * (t + dt))
         ok = np.all(np.isfinite(a), axis=1) & np.all(np.isfinite(b), axis=1) & camera.in_image(a)
-        speeds.append(np.linalg.norm(b - a, axis=1)[ok] / dt)
-    speeds = np.concatenate(speeds)
+        pixels.append(a[ok])
+        velocity.append((b[ok] - a[ok]) / dt)
+    return np.concatenate(pixels), np.concatenate(velocity)
+
+
+def _fan_speed_range(camera, release_height: float) -> tuple[float, float]:
+    """Image speeds of a disc released near the field origin, px/s.
+
+    Returns
+    -------
+    slow, fast : float, full-resolution pixels per second
+        The `FAN_SPEED_PERCENTILES` of the speeds of :func:`_fan_image_motion` (NaN if the
+        release is not in view).
+    """
+    _, velocity = _fan_image_motion(camera, release_height)
+    speeds = np.linalg.norm(velocity, axis=1)
     if speeds.size < 10:
         return math.nan, math.nan
     slow, fast = np.percentile(speeds, FAN_SPEED_PERCENTILES)
     return float(slow), float(fast)
 
 
-def _track_speed(track: list[tuple[int, int]], cands: list[NDArray], pts: NDArray) -> float:
-    """Mean image speed of a linked track (least-squares velocity), working px/s."""
+#: Weight of a track that moves against every plausible flight through its first position
+#: (the disc carried back in the backswing, the arm swinging through): cosine of the angle
+#: between its image velocity and the closest fan direction, floored here.
+MIN_DIRECTION_WEIGHT = 0.05
+#: Weight of a track whose first position no plausible flight passes near.
+OFF_FAN_WEIGHT = 0.3
+
+
+def _direction_plausibility(start: NDArray, velocity: NDArray, fan_pixels: NDArray, fan_velocity: NDArray,
+                            radius: float) -> float:
+    """Weight in (0, 1] of a track starting at ``start`` with image ``velocity``.
+
+    1 when some plausible flight passes within ``radius`` of the start moving the same way
+    (cosine >= 0.7); else the best cosine, floored at :data:`MIN_DIRECTION_WEIGHT`;
+    :data:`OFF_FAN_WEIGHT` when no plausible flight passes near the start at all. Returns 1
+    when the track does not move (other weights judge that).
+    """
+    near = np.linalg.norm(fan_pixels - start, axis=1) < radius
+    speed = float(np.linalg.norm(velocity))
+    if speed <= 0:
+        return 1.0
+    if not near.any():
+        return OFF_FAN_WEIGHT
+    fan = fan_velocity[near]
+    fan_speed = np.linalg.norm(fan, axis=1)
+    ok = fan_speed > 0
+    if not ok.any():
+        return 1.0
+    cosine = float(np.max(fan[ok] @ velocity / (fan_speed[ok] * speed)))
+    return 1.0 if cosine >= 0.7 else max(cosine, MIN_DIRECTION_WEIGHT)
+
+
+def _track_velocity(track: list[tuple[int, int]], cands: list[NDArray], pts: NDArray) -> NDArray:
+    """Mean image velocity of a linked track (least squares), working px/s, shape (2,)."""
     t = pts[[a for a, _ in track]]
     xy = np.array([cands[a][b, :2] for a, b in track])
     tc = t - t.mean()
     denom = float(np.sum(tc ** 2))
     if denom <= 0:
-        return 0.0
-    vel = (tc[:, None] * (xy - xy.mean(axis=0))).sum(axis=0) / denom
-    return float(np.linalg.norm(vel))
+        return np.zeros(2)
+    return (tc[:, None] * (xy - xy.mean(axis=0))).sum(axis=0) / denom
+
+
+def _track_speed(track: list[tuple[int, int]], cands: list[NDArray], pts: NDArray) -> float:
+    """Mean image speed of a linked track (least-squares velocity), working px/s."""
+    return float(np.linalg.norm(_track_velocity(track, cands, pts)))
 
 
 def _speed_plausibility(speed: float, slow: float, fast: float) -> float:
@@ -283,6 +334,74 @@ def _speed_plausibility(speed: float, slow: float, fast: float) -> float:
     if speed > 2.0 * fast:
         return max((2.0 * fast / speed) ** 2, 1e-6)
     return 1.0
+
+
+#: Most candidate blobs kept per frame (the largest).
+MAX_CANDIDATES = 25
+#: Smallest ratio of a blob's area to the ellipse of its second moments (1 for a filled
+#: ellipse: a disc seen at any angle; an arm or a body is far from it).
+MIN_ELLIPSE_FILL = 0.7
+
+
+def _frame_candidates(image: NDArray, background: NDArray, area_min: float, area_max: float) -> NDArray:
+    """Disc-like foreground blobs of one search frame.
+
+    Parameters
+    ----------
+    image : ndarray, shape (H, W), uint8
+        Luma of the search region at working scale.
+    background : ndarray, shape (H, W), float32
+        Temporal median of the region.
+    area_min, area_max : float
+        Accepted blob areas, working pixels^2.
+
+    Returns
+    -------
+    ndarray, shape (M, 3)
+        ``(x, y, area)`` per candidate, working pixels (centre of the top-left pixel = 0, 0).
+
+    Notes
+    -----
+    Blobs are found as the outer contours of the thresholded difference, an order of magnitude
+    faster than labelling every pixel of the region; each blob's moments are then those of
+    its own pixels (holes filled).
+    """
+    # exposure gain changes from frame to frame: compare with the background scaled to it
+    gain = float(np.median(image[::8, ::8])) / (float(np.median(background[::8, ::8])) + 1e-3)
+    diff = cv2.absdiff(image, cv2.convertScaleAbs(background, alpha=gain))
+    noise = 1.48 * float(np.median(diff[::8, ::8])) + 1.0
+    _, mask = cv2.threshold(diff, max(10.0, 4.0 * noise), 1, cv2.THRESH_BINARY)
+    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _KERNEL3)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    h, w = mask.shape
+    rows = []
+    for contour in contours:
+        bx, by, bw, bh = cv2.boundingRect(contour)
+        if bx <= 0 or by <= 0 or bx + bw >= w or by + bh >= h:
+            continue  # cut by the region's edge: its shape and centre are not the blob's
+        if bw * bh < area_min or cv2.contourArea(contour) > area_max:
+            continue  # too small to hold area_min pixels / the polygon alone is too big
+        # the blob's own pixels (a small patch, holes filled): pixel moments, as a labelling
+        # would give, which stay right for blobs only a pixel or two thick
+        patch = np.zeros((bh, bw), np.uint8)
+        cv2.drawContours(patch, [contour], -1, 1, thickness=-1, offset=(-bx, -by))
+        m = cv2.moments(patch, binaryImage=True)
+        area = m["m00"]
+        if not area_min <= area <= area_max:
+            continue
+        det = (m["mu20"] * m["mu02"] - m["mu11"] ** 2) / area ** 2
+        fill = area / (4 * math.pi * math.sqrt(max(det, 1e-9)))
+        if fill > MIN_ELLIPSE_FILL:
+            rows.append((bx + m["m10"] / area, by + m["m01"] / area, area))
+    if not rows:
+        return np.zeros((0, 3))
+    out = np.asarray(rows, float)
+    if len(out) > MAX_CANDIDATES:
+        out = out[np.argsort(out[:, 2])[::-1][:MAX_CANDIDATES]]
+    return out
+
+
+_KERNEL3 = np.ones((3, 3), np.uint8)
 
 
 def search_flight(path, camera, *, release_height: float = 1.5, diameter: float = 0.211,
@@ -314,14 +433,15 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     d_med = float(np.median(fan_d))
     roi = _roi_from(fan_px, camera.size, margin=1.5 * float(fan_d.max()))
     q = max(1, int(d_med // 14))
+    x0, y0, x1, y1 = roi
     images = []
     frames = []
     pts = []
-    x0, y0, x1, y1 = roi
-    reader = read_frames(path, gray=True, strict=False)
+    # only the region is converted (luma straight from the decoded planes)
+    reader = read_frames(path, gray=True, roi=roi, strict=False)
     with reader:
         for frame in reader:
-            crop = frame.image[y0:y1, x0:x1]
+            crop = frame.image
             if q > 1:
                 crop = cv2.resize(crop, ((x1 - x0) // q, (y1 - y0) // q), interpolation=cv2.INTER_AREA)
             images.append(crop)
@@ -331,45 +451,16 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     if len(images) < 8:
         return _replace(empty, status=f"only {len(images)} frames decoded", truncated=truncated)
     stack = np.stack(images)
+    del images
     kept = {}
     if q == 1:
         kept = {"origin": (x0, y0), "frames": np.asarray(frames, np.int64), "pts": np.asarray(pts, float),
                 "images": stack}
     sample = stack[np.linspace(0, len(stack) - 1, min(len(stack), 31)).astype(int)]
     background = np.median(sample, axis=0).astype(np.float32)
-    bg_level = float(np.median(background)) + 1e-3
     area_max = 2.5 * math.pi / 4 * (float(fan_d.max()) / q) ** 2
     area_min = max(3.0, 0.02 * math.pi / 4 * (float(fan_d.min()) / q) ** 2)
-    cands = []
-    kernel = np.ones((2, 2), np.uint8)
-    kernel3 = np.ones((3, 3), np.uint8)
-    for img in stack:
-        # exposure gain changes from frame to frame: compare with the background scaled to it
-        gain = float(np.median(img[::8, ::8])) / bg_level
-        diff = np.abs(img.astype(np.float32) - gain * background)
-        noise = 1.48 * float(np.median(diff[::8, ::8])) + 1.0
-        mask = (diff > max(10.0, 4.0 * noise)).astype(np.uint8)
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel3)
-        n, labels, stats, cent = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        areas = stats[1:, cv2.CC_STAT_AREA]
-        bx, by = stats[1:, cv2.CC_STAT_LEFT], stats[1:, cv2.CC_STAT_TOP]
-        bw, bh = stats[1:, cv2.CC_STAT_WIDTH], stats[1:, cv2.CC_STAT_HEIGHT]
-        inside = (bx > 0) & (by > 0) & (bx + bw < mask.shape[1]) & (by + bh < mask.shape[0])
-        keep = np.flatnonzero((areas >= area_min) & (areas <= area_max) & inside)
-        if keep.size > 25:
-            keep = keep[np.argsort(areas[keep])[::-1][:25]]
-        good = []
-        for i in keep:
-            # a disc is a filled ellipse: its area matches the ellipse of its second moments
-            sub = (labels[by[i]:by[i] + bh[i], bx[i]:bx[i] + bw[i]] == i + 1).astype(np.uint8)
-            m = cv2.moments(sub, binaryImage=True)
-            det = (m["mu20"] * m["mu02"] - m["mu11"] ** 2) / m["m00"] ** 2
-            fill = m["m00"] / (4 * math.pi * math.sqrt(max(det, 1e-9)))
-            if fill > 0.7:
-                good.append(i)
-        keep = np.asarray(good, dtype=int)
-        rows = np.column_stack([cent[1:][keep], areas[keep]]).astype(float) if keep.size else np.zeros((0, 3))
-        cands.append(rows)
+    cands = [_frame_candidates(img, background, area_min, area_max) for img in stack]
     tracks = _link(cands, max_step=2.5 * float(fan_d.max()) / q + 60.0 / q)
     if not tracks:
         return _replace(empty, status="disc not found: no moving disc-sized blob in the release region",
@@ -377,6 +468,7 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     release_px = camera.project(np.array([[0.0, 0.0, release_height]]))[0]
     near = 1.2 * float(np.max(fan_d)) * 4  # ~1 m around the release point
     pts_arr = np.asarray(pts, float)
+    fan_pixels, fan_velocity = _fan_image_motion(camera, release_height)
     slow, fast = _fan_speed_range(camera, release_height)
     frame_dt = float(np.median(np.diff(pts_arr)))
     if not slow * frame_dt >= MIN_SLOW_STEP * d_med:
@@ -388,9 +480,12 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
         start = cands[track[0][0]][track[0][1], :2] * q + (x0, y0)
         dist = np.linalg.norm(start - release_px) if np.all(np.isfinite(release_px)) else 0.0
         path_len = np.linalg.norm(cands[track[-1][0]][track[-1][1], :2] - cands[track[0][0]][track[0][1], :2])
-        speed = _track_speed(track, cands, pts_arr) * q
+        velocity = _track_velocity(track, cands, pts_arr) * q
+        speed = float(np.linalg.norm(velocity))
+        direction = (1.0 if math.isnan(slow) else
+                     _direction_plausibility(start, velocity, fan_pixels, fan_velocity, 2.0 * d_med))
         return (len(track) * (1.0 if dist < near else 0.3) * (1.0 if path_len > 3 else 0.2)
-                * _speed_plausibility(speed, slow, fast))
+                * _speed_plausibility(speed, slow, fast) * direction)
 
     best = max(tracks, key=score)
     idx = np.array([a for a, _ in best])
@@ -468,10 +563,12 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after:
             frames.append(int(kept["frames"][i]))
             pts.append(float(kept["pts"][i]))
     else:
-        reader = read_frames(path, start=float(want_pts[0]), stop=float(want_pts[-1]) + 0.5 * period, strict=False)
+        # colour converted only inside the rectangle the disc crosses
+        reader = read_frames(path, start=float(want_pts[0]), stop=float(want_pts[-1]) + 0.5 * period,
+                             roi=(x0, y0, x1, y1), strict=False)
         with reader:
             for frame in reader:
-                crop = frame.image[y0:y1, x0:x1]
+                crop = frame.image
                 if scale < 1.0:
                     crop = cv2.resize(crop, (sw, sh), interpolation=cv2.INTER_AREA)
                 images.append(np.ascontiguousarray(crop))
