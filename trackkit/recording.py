@@ -460,13 +460,13 @@ class _ThrowLogger:
                                               radii=0.006, labels=["normal"]), static=True)
         rec.send_columns(body, indexes=[_time_column(t_disc)],
                          columns=rr.Transform3D.columns(mat3x3=np.transpose(sim.body_axes[held], (0, 2, 1))))
-        # Velocity direction (0.35 m) and, where there is wind, the air flow: the angle between the
+        # Velocity direction (0.2 m) and, where there is wind, the air flow: the angle between the
         # disc plane and the velocity is the angle of attack.
         direction = sim.velocity / np.maximum(np.linalg.norm(sim.velocity, axis=1, keepdims=True), 1e-9)
         rec.log(f"{disc}/velocity", rr.Arrows3D.from_fields(colors=[_COLORS["velocity"]], radii=0.006,
                                                             labels=["velocity"]), static=True)
         rec.send_columns(f"{disc}/velocity", indexes=[_time_column(t_disc)],
-                         columns=rr.Arrows3D.columns(vectors=direction[held] * 0.35))
+                         columns=rr.Arrows3D.columns(vectors=direction[held] * 0.2))
 
         def series(entity: str, values: np.ndarray, name: str, color) -> None:
             rec.log(self.path(entity), rr.SeriesLines(colors=[color], names=[name], widths=[2.0]), static=True)
