@@ -152,6 +152,74 @@ def test_residual_score_ignores_shadows_and_sees_colour():
         residual_score(shadow[:, :10], background)
 
 
+def test_residual_score_is_the_distance_from_the_shadow_model():
+    # any image is a + b away from some darkening of the background: the score is the distance
+    # of the pixel from the nearest a B + b (a in [0.25, 1], b in [-90, 0]), never more
+    rng = np.random.default_rng(4)
+    background = rng.uniform(20, 200, (30, 30, 3)).astype(np.float32)
+    image = rng.uniform(0, 255, (30, 30, 3)).astype(np.float32)
+    score = residual_score(image, background)
+    assert score.dtype == np.float32 and score.shape == (30, 30)
+    B = background + 1.0
+    a_grid, b_grid = np.meshgrid(np.linspace(0.25, 1.0, 61), np.linspace(-90.0, 0.0, 91), indexing="ij")
+    model = a_grid[..., None, None, None] * B + b_grid[..., None, None, None]
+    nearest = np.sqrt(((image - model) ** 2).sum(axis=-1)).min(axis=(0, 1))
+    assert np.all(score <= nearest + 1e-3)
+    assert np.all(score >= 0.0) and np.median(nearest - score) < 0.5
+    # uint8 input gives the same score as float
+    np.testing.assert_allclose(residual_score(image.astype(np.uint8), background.astype(np.uint8)),
+                               residual_score(image.astype(np.uint8).astype(np.float32),
+                                              background.astype(np.uint8).astype(np.float32)), rtol=1e-6, atol=1e-4)
+
+
+def test_plane_picture_matches_the_decoders_bgr_in_the_box_it_converts(tmp_path, clip):
+    import av
+
+    from trackkit.drone_path import _PlanePicture
+    from trackkit.video import VideoWriter, read_frames
+
+    images = clip[0][:3]
+    video = tmp_path / "planes.mp4"
+    with VideoWriter(video, FPS, crf=18, gop=30) as writer:
+        for image in images:
+            writer.write(image)
+    with read_frames(video, raw=True) as reader:
+        frame = next(reader).image
+        assert isinstance(frame, av.VideoFrame)
+        whole = frame.to_ndarray(format="bgr24").astype(np.float32)
+        picture = _PlanePicture(frame)
+        box = (101, 57, 340, 203)  # odd corners: the chroma samples of the 2x2 blocks still line up
+        part = picture.bgr(box)
+        grey = picture.grey()
+        reference_grey = cv2.cvtColor(frame.to_ndarray(format="bgr24"), cv2.COLOR_BGR2GRAY).astype(np.float32)
+    assert part.shape == (203 - 57, 340 - 101, 3) and part.dtype == np.float32
+    difference = np.abs(part - whole[57:203, 101:340])
+    # the decoder's own conversion rounds down (about a level darker); colour stays within a few levels
+    assert np.median(difference) <= 2.0 and difference.max() <= 6.0
+    assert grey.shape == reference_grey.shape and np.abs(grey - reference_grey).mean() < 2.5
+
+
+def test_warped_patch_samples_only_a_box_of_the_reference(clip):
+    # the reference is converted and sampled in a box around the warped region only: the patch
+    # equals a warp of the whole picture, also where the region runs off the image
+    from trackkit.drone_path import _ArrayPicture, _Warp
+
+    images, pts, cameras, truth, release_time = clip
+    ground_map = ground_map_of(cameras)
+    warp = _Warp(ground_map)
+    reference = images[10]
+    for roi in ((400, 300, 480, 370), (0, 0, 60, 50), (W - 70, H - 40, W, H)):
+        x0, y0, x1, y1 = roi
+        patch = warp.patch(_ArrayPicture(reference), 18, 10, roi)
+        corners = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=np.float64)
+        in_ref = ground_map.field_to_pixel(10, ground_map.pixel_to_field(18, corners, 0.0))
+        M = cv2.getPerspectiveTransform((corners - [x0, y0]).astype(np.float32), in_ref.astype(np.float32))
+        whole = cv2.warpPerspective(reference, M, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                                    borderMode=cv2.BORDER_REPLICATE)
+        assert patch.shape == whole.shape
+        assert np.abs(patch.astype(int) - whole.astype(int)).max() <= 1
+
+
 def test_detect_blobs_subpixel_centre():
     score = np.zeros((40, 40), np.float32)
     cv2.circle(score, (int(17.3 * 16), int(21.6 * 16)), int(2.5 * 16), 100.0, -1, cv2.LINE_AA, shift=4)
