@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 import cv2
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -150,6 +151,8 @@ def silhouette_moments(jacobians: NDArray[np.float64], normals: NDArray[np.float
     (``A = J e1``, ``B = J e2``, ``c_j = z_j J n``) whose support point in any image direction is
     analytic. The silhouette is the polygon of the union's support points in ``directions``
     evenly spaced directions (exact outline points; its moments converge as 1/directions^2).
+    One compiled pass per silhouette (:func:`_silhouette_kernel`): the attitude fit evaluates
+    thousands of them.
 
     Parameters
     ----------
@@ -169,24 +172,94 @@ def silhouette_moments(jacobians: NDArray[np.float64], normals: NDArray[np.float
     covariance : ndarray, shape (N, 2, 2), pixels^2
         Second central area moments divided by the area.
     """
-    jac = np.asarray(jacobians, dtype=float).reshape(-1, 2, 3)
-    normals = np.broadcast_to(np.asarray(normals, dtype=float), (jac.shape[0], 3))
+    jac = np.ascontiguousarray(np.asarray(jacobians, dtype=float).reshape(-1, 2, 3))
+    normals = np.ascontiguousarray(np.broadcast_to(np.asarray(normals, dtype=float), (jac.shape[0], 3)))
     rings = profile_rings(diameter)  # (M, 2) r, z
-    basis = plane_basis(normals)  # (N, 3, 3) rows e1 e2 n
-    img = np.einsum("nij,nkj->nki", jac, basis)  # (N, 3, 2): J e1, J e2, J n
     dirs = _directions(directions)  # (2, D)
-    da = img[:, 0, :] @ dirs  # (N, D)
-    db = img[:, 1, :] @ dirs
-    dn = img[:, 2, :] @ dirs
-    norm = np.sqrt(da * da + db * db) + 1e-300
-    support = rings[:, 0][None, :, None] * norm[:, None, :] + rings[:, 1][None, :, None] * dn[:, None, :]
-    j = np.argmax(support, axis=1)  # (N, D) ring reaching furthest in each direction
-    r = rings[j, 0]
-    z = rings[j, 1]
-    ca, sa = da / norm, db / norm
-    pts = (r * ca)[..., None] * img[:, None, 0, :] + (r * sa)[..., None] * img[:, None, 1, :] \
-        + z[..., None] * img[:, None, 2, :]
-    return polygon_moments(pts)
+    offset = np.empty((jac.shape[0], 2))
+    cov = np.empty((jac.shape[0], 2, 2))
+    _silhouette_kernel(jac, normals, np.ascontiguousarray(rings[:, 0]), np.ascontiguousarray(rings[:, 1]),
+                       dirs[0], dirs[1], offset, cov)
+    return offset, cov
+
+
+@numba.njit(cache=True, nogil=True)
+def _silhouette_kernel(jac, normals, ring_r, ring_z, cos_d, sin_d, offset, cov):  # pragma: no cover - numba
+    """Support-point outline polygon and its area moments, per silhouette (in place).
+
+    Per row ``i``: the plane basis of ``normals[i]`` (as :func:`plane_basis`), its image
+    ``A = J e1, B = J e2, C = J n``; in each direction ``d`` the ring ``j`` reaching furthest
+    (``r_j |(A.d, B.d)| + z_j C.d``, first maximum) gives the outline vertex
+    ``r_j (A cos + B sin) + z_j C``; centroid and central second moments of that polygon
+    (shoelace sums as :func:`polygon_moments`; NaN for a degenerate polygon).
+    """
+    n_rows = jac.shape[0]
+    n_dir = cos_d.shape[0]
+    n_ring = ring_r.shape[0]
+    px = np.empty(n_dir)
+    py = np.empty(n_dir)
+    for i in range(n_rows):
+        nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
+        nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+        nx, ny, nz = nx / nn, ny / nn, nz / nn
+        # e1 = normalize(x_hat - (x_hat . n) n), e2 = n x e1
+        e1x, e1y, e1z = 1.0 - nx * nx, -nx * ny, -nx * nz
+        en = math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
+        e1x, e1y, e1z = e1x / en, e1y / en, e1z / en
+        e2x = ny * e1z - nz * e1y
+        e2y = nz * e1x - nx * e1z
+        e2z = nx * e1y - ny * e1x
+        ax = jac[i, 0, 0] * e1x + jac[i, 0, 1] * e1y + jac[i, 0, 2] * e1z
+        ay = jac[i, 1, 0] * e1x + jac[i, 1, 1] * e1y + jac[i, 1, 2] * e1z
+        bx = jac[i, 0, 0] * e2x + jac[i, 0, 1] * e2y + jac[i, 0, 2] * e2z
+        by = jac[i, 1, 0] * e2x + jac[i, 1, 1] * e2y + jac[i, 1, 2] * e2z
+        cx = jac[i, 0, 0] * nx + jac[i, 0, 1] * ny + jac[i, 0, 2] * nz
+        cy = jac[i, 1, 0] * nx + jac[i, 1, 1] * ny + jac[i, 1, 2] * nz
+        for d in range(n_dir):
+            da = ax * cos_d[d] + ay * sin_d[d]
+            db = bx * cos_d[d] + by * sin_d[d]
+            dn = cx * cos_d[d] + cy * sin_d[d]
+            norm = math.sqrt(da * da + db * db) + 1e-300
+            best = 0
+            best_s = ring_r[0] * norm + ring_z[0] * dn
+            for j in range(1, n_ring):
+                s = ring_r[j] * norm + ring_z[j] * dn
+                if s > best_s:
+                    best_s = s
+                    best = j
+            r = ring_r[best]
+            z = ring_z[best]
+            ca = da / norm
+            sa = db / norm
+            px[d] = r * ca * ax + r * sa * bx + z * cx
+            py[d] = r * ca * ay + r * sa * by + z * cy
+        area2 = 0.0
+        sx = 0.0
+        sy = 0.0
+        sxx = 0.0
+        syy = 0.0
+        sxy = 0.0
+        for d in range(n_dir):
+            x, y = px[d], py[d]
+            k = d + 1 if d + 1 < n_dir else 0
+            x1, y1 = px[k], py[k]
+            c = x * y1 - x1 * y
+            area2 += c
+            sx += (x + x1) * c
+            sy += (y + y1) * c
+            sxx += (x * x + x * x1 + x1 * x1) * c
+            syy += (y * y + y * y1 + y1 * y1) * c
+            sxy += (x * y1 + 2 * x * y + 2 * x1 * y1 + x1 * y) * c
+        area = 0.5 * area2
+        if abs(area) <= 1e-12:
+            area = math.nan
+        mx = sx / (6 * area)
+        my = sy / (6 * area)
+        offset[i, 0] = mx
+        offset[i, 1] = my
+        cov[i, 0, 0] = sxx / (12 * area) - mx * mx
+        cov[i, 1, 1] = syy / (12 * area) - my * my
+        cov[i, 0, 1] = cov[i, 1, 0] = sxy / (24 * area) - mx * my
 
 
 _DIRECTION_CACHE: dict[int, NDArray[np.float64]] = {}
