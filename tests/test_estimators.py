@@ -59,6 +59,28 @@ def test_silhouette_face_on_is_a_circle_of_the_disc_size():
     assert axes[0, 1] == pytest.approx(axes[0, 0], rel=0.01)
 
 
+def test_silhouette_moments_match_the_projected_sampled_hull():
+    """The compiled support-point outline against an independent reference: the exact convex
+    hull of densely sampled 3D outline points through the full lens model (no linearisation),
+    for tilted discs seen by every camera of the rig, edge-on included."""
+    from scipy.spatial import ConvexHull
+
+    from trackkit.estimators.geometry import outline_offsets
+    rig = _rig()
+    pos = np.array([[0.4, 0.1, 1.55], [1.5, 0.3, 1.7]])
+    offsets = outline_offsets(0.211, 720)
+    for cam in rig.values():
+        for roll, nose in [(0.0, 0.0), (0.4, 0.1), (-0.9, -0.3), (1.45, 0.0)]:
+            normal = normal_from_release(roll, nose, 0.1, 0.2)
+            _, cov = silhouette_moments(projection_jacobian(cam, pos), normal, 0.211)
+            basis = plane_basis(normal)
+            for p, c in zip(pos, cov):
+                px = cam.project(p + offsets @ basis) - cam.project(p[None])[0]
+                hull = px[ConvexHull(px).vertices]
+                _, ref = polygon_moments(hull[None])
+                assert np.allclose(c, ref[0], rtol=0.01, atol=0.01 * np.trace(ref[0]))
+
+
 def _synthetic_tracks(rig, p0, v0, a, taus, rng, noise=0.2):
     tracks = []
     for role, cam in rig.items():
@@ -137,6 +159,42 @@ def test_attitude_fit_from_predicted_silhouettes():
     assert fit.ok
     assert abs(math.degrees(fit.roll - roll)) < 1.0
     assert abs(math.degrees(fit.nose - nose)) < 1.0
+
+
+def test_attitude_fit_leaves_out_silhouettes_the_solution_cannot_explain():
+    """A disc half hidden by the hand in a few frames (the tracker not flagging the contact)
+    gives blobs far from any disc silhouette: the robust fit leaves them out and recovers the
+    attitude; without it they pull the normal."""
+    rng = np.random.default_rng(5)
+    rig = _rig()
+    roll, nose, pitch, yaw = np.radians([-6.0, 2.0, 6.0, 8.0])
+    normal = normal_from_release(roll, nose, pitch, yaw)
+    v = 22 * np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
+    data = []
+    for role, cam in rig.items():
+        t = np.arange(3, 30) / 240.0
+        pos = np.array([0, 0, 1.5]) + v * t[:, None]
+        px = cam.project(pos)
+        ok = np.all(np.isfinite(px), axis=1) & cam.in_image(px, margin=20)
+        _, cov = silhouette_moments(projection_jacobian(cam, pos[ok]), normal, 0.211)
+        cov = cov * (1 + rng.normal(0, 0.005, (ok.sum(), 1, 1)))
+        if role == "back":
+            # the first five: the disc partly hidden and merged with the hand, as on the renders
+            # (measured 11.6 x 4.2 px semi-axes where the disc alone is 8.1 x 1.0)
+            axes, angle = moments_to_ellipse(cov[:5])
+            c, s_ = np.cos(angle + 0.3), np.sin(angle + 0.3)
+            rot = np.stack([np.stack([c, -s_], -1), np.stack([s_, c], -1)], -2)
+            lam = np.stack([(1.4 * axes[:, 0]) ** 2 / 4, (axes[:, 1] + 3.0) ** 2 / 4], -1)
+            cov[:5] = np.einsum("nij,nj,nkj->nik", rot, lam, rot)
+        data.append(AttitudeData(cam, pos[ok], np.zeros((ok.sum(), 2)), cov))
+    starts = ((roll + 0.05, nose - 0.05),)
+    naive = fit_attitude(data, pitch, yaw, starts=starts, robust=False)
+    fit = fit_attitude(data, pitch, yaw, starts=starts)
+    assert fit.ok and fit.rejected == {"back": 5}
+    assert fit.used["back"] == len(data[0].positions) - 5
+    assert abs(math.degrees(fit.roll - roll)) < 0.2 and abs(math.degrees(fit.nose - nose)) < 0.2
+    assert math.degrees(math.hypot(naive.roll - roll, naive.nose - nose)) > 2 * math.degrees(
+        math.hypot(fit.roll - roll, fit.nose - nose))
 
 
 def test_rotation_between_takes_a_to_b():

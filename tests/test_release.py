@@ -238,3 +238,37 @@ def test_an_unresolved_two_fold_attitude_ambiguity_leaves_the_value_missing():
     params = {"roll_deg": Measured("roll_deg", math.degrees(joint.roll), 1.0),
               "nose_deg": Measured("nose_deg", math.degrees(joint.nose), 1.0)}
     assert _ambiguity_reasons(params, joint.alternative, joint.used) == {}
+
+
+def test_motion_fit_with_the_flight_models_curvature_recovers_the_launch_angle():
+    """Lift and drag settle quickly after release (in a 6 m/s cross-wind especially): a constant
+    acceleration over the fit window biases the pitch; adding the flight model's departure
+    from it (``_flight_curvature``, as measure_release does from its first fit) removes that."""
+    import simcore
+    from trackkit.estimators.motion import fit_motion
+    from trackkit.release import _flight_curvature
+
+    disc = simcore.load_disc("cd5")
+    release = simcore.ReleaseParameters.from_degrees(speed=19.6, spin=94.0, pitch=15.7, roll=-4.7, nose=3.7,
+                                                     yaw=25.7, release_height=1.53, spin_direction=1)
+    wind = simcore.Wind(6.0, math.radians(-122.5))
+    state = simcore.simulate(disc, release, wind, output_dt=None).sample(np.arange(3, 36) / 240.0)
+    rig = _rig()
+    taus = {"back": 0.55, "side": 0.62, "ground": 0.48}
+    tracks = []
+    for role, cam in rig.items():
+        px = cam.project(state.position)
+        ok = np.all(np.isfinite(px), axis=1) & cam.in_image(px)
+        tracks.append(CameraTrackData(cam, state.t[ok] + taus[role], px[ok], np.full(ok.sum(), 0.05),
+                                      np.full(ok.sum(), np.nan), taus[role], 4 / 240))
+    # the curvature from a release 1 deg off in pitch and roll (the first fit's, not the truth)
+    guess = simcore.ReleaseParameters(release.speed, release.spin, release.pitch + 0.017, release.roll + 0.017,
+                                      release.nose, release.yaw, release.release_height, 1)
+    plain = fit_motion(tracks)
+    curved = fit_motion(tracks, curvature=_flight_curvature(disc, guess, wind))
+    assert plain.ok and curved.ok
+    pitch_plain = math.degrees(plain.derived()[0][1] - release.pitch)
+    pitch_curved = math.degrees(curved.derived()[0][1] - release.pitch)
+    assert abs(pitch_plain) > 0.3
+    assert abs(pitch_curved) < 0.1 * abs(pitch_plain)
+    assert abs(curved.derived()[0][0] - release.speed) < 0.02

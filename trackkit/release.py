@@ -454,21 +454,22 @@ def _ambiguity_reasons(params: dict, alternative, used: dict) -> dict:
 
 
 def _precession_refit(data, times, attitude, values, spin_rate, spin_direction, release_position, diameter,
-                      disc, wind):
+                      disc, wind, iterations: int = PRECESSION_ITERATIONS):
     """Refit the attitude with each detection's normal turned as the model predicts after release.
 
     The constant-normal fit sees the disc 0.05-0.15 s after release on average and so measures a
     roll a couple of degrees off (the precession, see
     :func:`trackkit.estimators.attitude.normal_rotations`). The fitted release is simulated, the
     normal's rotation from release to each detection applied to the candidate normals and the
-    attitude refitted from the previous solution; repeated :data:`PRECESSION_ITERATIONS` times
-    (the correction depends weakly on the release, so this converges in one or two).
+    attitude refitted from the previous solution; repeated ``iterations`` times (default
+    :data:`PRECESSION_ITERATIONS`; the correction depends weakly on the release, so this
+    converges in one or two).
 
     Returns the corrected fit, or ``attitude`` unchanged if a refit fails (logged).
     """
     height = float(release_position[2]) if np.all(np.isfinite(release_position)) else simcore.DEFAULT_RELEASE_HEIGHT
     current = attitude
-    for _ in range(PRECESSION_ITERATIONS):
+    for _ in range(iterations):
         try:
             release = simcore.ReleaseParameters(
                 speed=float(values[0]), spin=float(spin_rate), pitch=float(values[1]), roll=current.roll,
@@ -486,6 +487,123 @@ def _precession_refit(data, times, attitude, values, spin_rate, spin_direction, 
             return current
         current = fit
     return current
+
+
+def _motion_parameters(motion, values, cov, readmitted, dropped, curved: bool = False) -> dict:
+    """speed, pitch and yaw as :class:`Measured` from a motion fit, with their provenance."""
+    used = ", ".join(f"{n} {motion.used[n]} frames (rms {motion.rms[n]:.2f} px)" for n in motion.used)
+    prov = f"joint 3D motion fit over {used}"
+    if curved:
+        prov += " with the flight model's curvature"
+    if readmitted:
+        prov += f"; {', '.join(readmitted)}: late track, clock rescanned, attitude only"
+    if len(motion.used) > 1:
+        prov += "; cameras combined"
+    if dropped:
+        prov += "; left out: " + "; ".join(f"{n} ({w})" for n, w in dropped.items())
+    return {"speed_mps": _measured("speed_mps", values[0], math.sqrt(cov[0, 0]), prov),
+            "pitch_deg": _measured("pitch_deg", math.degrees(values[1]), math.degrees(math.sqrt(cov[1, 1])), prov),
+            "yaw_deg": _measured("yaw_deg", math.degrees(values[2]), math.degrees(math.sqrt(cov[2, 2])), prov)}
+
+
+def _attitude_data(tracks, observations, windows, role_of, motion):
+    """Per camera the clean detections after the release with the motion fit's positions.
+
+    Returns (list of AttitudeData, list of field-time arrays, s). Detections before the fitted
+    release are left out: the disc is still in the hand (partly hidden by it on the back
+    camera, where the tracker does not always flag the contact: on sample_104/04 seven such
+    silhouettes, 40-50 % visible, pulled the normal ~2 deg).
+    """
+    data, times = [], []
+    for tr in tracks:
+        role = role_of[tr.camera.name]
+        obs = observations[role]
+        sel = windows[role]
+        t = obs.pts[sel] - motion.tau[tr.camera.name]
+        sel, t = sel[t > 0], t[t > 0]
+        pos = motion.position(t)
+        px = tr.camera.project(pos)
+        px2 = tr.camera.project(motion.position(t + 1e-3))
+        data.append(AttitudeData(tr.camera, pos, (px2 - px) / 1e-3, obs.covariance[sel], obs.scale))
+        times.append(t)
+    return data, times
+
+
+def _flight_curvature(disc, release, wind):
+    """The flight model's displacement beyond its quadratic expansion at release.
+
+    Returns ``c(t) -> (N, 3)`` m (``fit_motion``'s ``curvature``): simulated position minus
+    ``p0 + v0 t + a0 t^2 / 2`` with the simulated velocity and acceleration at release; zero
+    before release. None if the release cannot be simulated.
+    """
+    try:
+        traj = simcore.simulate(disc, release, wind, output_dt=None)
+    except (ValueError, simcore.FlightError) as exc:
+        log.warning("flight curvature not simulated (%s)", exc)
+        return None
+    h = 1e-4
+    grid = np.concatenate([[0.0, h], np.arange(2e-3, CURVATURE_SPAN + 1e-9, 2e-3)])
+    s = traj.sample(np.minimum(grid, float(traj.t[-1])))
+    a0 = (s.velocity[1] - s.velocity[0]) / h
+    tt = grid[:, None]
+    dev = s.position - (s.position[0] + s.velocity[0] * tt + 0.5 * a0 * tt ** 2)
+    dev[:2] = 0.0
+    grid = np.concatenate([[0.0], grid[2:]])
+    dev = np.concatenate([dev[:1], dev[2:]])
+
+    def curvature(t):
+        t = np.clip(np.asarray(t, dtype=float), 0.0, grid[-1])
+        return np.stack([np.interp(t, grid, dev[:, i]) for i in range(3)], axis=-1)
+
+    return curvature
+
+
+#: Seconds after release over which the flight model's curvature is tabulated (covers the fit window).
+CURVATURE_SPAN = 0.4
+
+
+def _curved_motion(tracks, motion, values, attitude, spin_rate, spin_direction, release_height, diameter, disc,
+                   wind):
+    """The joint motion refitted with the flight model's curvature (``fit_motion(curvature=)``).
+
+    The same cameras as ``motion`` (a camera used for the attitude only keeps its clock), their
+    detections after the first fit's release only. Returns
+    ``(motion, values, covariance)``, or None (logged) when the release cannot be simulated or
+    the refit fails, is implausible or inconsistent (the first fit is then kept).
+    """
+    height = float(motion.p0[2]) if np.all(np.isfinite(motion.p0)) else simcore.DEFAULT_RELEASE_HEIGHT
+    try:
+        release = simcore.ReleaseParameters(
+            speed=float(values[0]), spin=float(spin_rate), pitch=float(values[1]), roll=attitude.roll,
+            nose=attitude.nose, yaw=float(values[2]), release_height=max(height, 0.3),
+            spin_direction=int(spin_direction))
+    except (TypeError, ValueError) as exc:
+        log.warning("curved-flight motion refit skipped: release not valid for the model (%s)", exc)
+        return None
+    curvature = _flight_curvature(disc, release, wind)
+    if curvature is None:
+        return None
+    # only the flight: detections before the fitted release are the disc in the hand (the pull
+    # is no ballistic motion, and the hand may hide part of the disc)
+    used = []
+    for tr in tracks:
+        if tr.camera.name in motion.used:
+            after = tr.pts > motion.tau[tr.camera.name]
+            used.append(dataclasses.replace(tr, pts=tr.pts[after], centre=tr.centre[after], sigma=tr.sigma[after],
+                                            major=tr.major[after]))
+    fit = fit_motion(used, release_height=release_height, diameter=diameter, curvature=curvature)
+    if not fit.ok:
+        log.warning("curved-flight motion refit failed (%s): first fit kept", fit.message)
+        return None
+    new_values, new_cov = fit.derived()
+    bad = _camera_badness(fit)
+    if _implausible_motion(fit, new_values) or (len(used) > 1 and max(bad.values()) > 1.0):
+        log.warning("curved-flight motion refit implausible or inconsistent: first fit kept")
+        return None
+    tau = dict(motion.tau)
+    tau.update(fit.tau)
+    return dataclasses.replace(fit, tau=tau), new_values, new_cov
+
 
 
 def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, handedness: str = "right",
@@ -588,35 +706,14 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
         for name in ("speed_mps", "pitch_deg", "yaw_deg"):
             params[name] = _missing(name, reason)
     else:
-        used = ", ".join(f"{n} {motion.used[n]} frames (rms {motion.rms[n]:.2f} px)" for n in motion.used)
-        prov = f"joint 3D motion fit over {used}"
-        if readmitted:
-            prov += f"; {', '.join(readmitted)}: late track, clock rescanned, attitude only"
-        if len(motion.used) > 1:
-            prov += "; cameras combined"
-        if dropped:
-            prov += "; left out: " + "; ".join(f"{n} ({w})" for n, w in dropped.items())
-        params["speed_mps"] = _measured("speed_mps", values[0], math.sqrt(cov[0, 0]), prov)
-        params["pitch_deg"] = _measured("pitch_deg", math.degrees(values[1]), math.degrees(math.sqrt(cov[1, 1])), prov)
-        params["yaw_deg"] = _measured("yaw_deg", math.degrees(values[2]), math.degrees(math.sqrt(cov[2, 2])), prov)
+        params.update(_motion_parameters(motion, values, cov, readmitted, dropped))
         release_position = motion.p0.copy()
 
     # ------------------------------------------------------------------ attitude
     attitude = None
     alternative = None  # the other minimum of the first (grid-started) attitude fit
     if motion is not None and motion.ok:
-        data, times = [], []
-        for tr in tracks:
-            role = role_of[tr.camera.name]
-            obs = observations[role]
-            sel = windows[role]
-            t = obs.pts[sel] - motion.tau[tr.camera.name]
-            pos = motion.p0 + motion.v0 * t[:, None] + 0.5 * motion.a * t[:, None] ** 2
-            vel = motion.v0 + motion.a * t[:, None]
-            px = tr.camera.project(pos)
-            px2 = tr.camera.project(pos + vel * 1e-3)
-            data.append(AttitudeData(tr.camera, pos, (px2 - px) / 1e-3, obs.covariance[sel], obs.scale))
-            times.append(t)
+        data, times = _attitude_data(tracks, observations, windows, role_of, motion)
         # first with the normal held at its release value (the spin fit needs a plane; the
         # silhouettes' mean normal serves it), then corrected for the precession after the spin
         attitude = _plausible_attitude(fit_attitude(data, values[1], values[2], diameter=diameter))
@@ -630,7 +727,7 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
         sel = windows["ground"]
         cam = cameras["ground"]
         t = obs.pts[sel] - motion.tau[cam.name]
-        pos = motion.p0 + motion.v0 * t[:, None] + 0.5 * motion.a * t[:, None] ** 2
+        pos = motion.position(t)
         crops = obs.crops
         angle, strength = line_angles(crops["images"][sel], crops["origin"], crops["scale"], cam, pos,
                                       attitude.normal, diameter)
@@ -676,6 +773,20 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
         log.info("throw %s: precession-corrected attitude roll %.2f -> %.2f deg, nose %.2f -> %.2f deg", throw,
                  math.degrees(constant.roll), math.degrees(attitude.roll), math.degrees(constant.nose),
                  math.degrees(attitude.nose))
+        # the motion again with the flight model's departure from a constant acceleration, then
+        # the attitude with the refined positions and velocity (nose is relative to it)
+        curved = _curved_motion(tracks, motion, values, attitude, spin_rate, direction, release_height, diameter,
+                                disc, wind)
+        if curved is not None:
+            log.info("throw %s: curved-flight motion refit: speed %.3f -> %.3f m/s, pitch %.2f -> %.2f deg, "
+                     "yaw %.2f -> %.2f deg", throw, values[0], curved[1][0], math.degrees(values[1]),
+                     math.degrees(curved[1][1]), math.degrees(values[2]), math.degrees(curved[1][2]))
+            motion, values, cov = curved
+            params.update(_motion_parameters(motion, values, cov, readmitted, dropped, curved=True))
+            release_position = motion.p0.copy()
+            data, times = _attitude_data(tracks, observations, windows, role_of, motion)
+            attitude = _precession_refit(data, times, attitude, values, spin_rate, direction, release_position,
+                                         diameter, disc, wind, iterations=1)
     if attitude is not None:
         attitude = _plausible_attitude(attitude)
         if attitude.ok:
@@ -719,7 +830,7 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
         overlays = {}
         if motion is not None and motion.ok:
             t = obs.pts - tau
-            pos = motion.p0 + motion.v0 * t[:, None] + 0.5 * motion.a * t[:, None] ** 2
+            pos = motion.position(t)
             overlays["model_centre"] = cameras[role].project(pos)
             overlays["velocity_line"] = cameras[role].project(np.stack([motion.p0, motion.p0 + 0.05 * motion.v0]))
             if attitude is not None and attitude.ok:

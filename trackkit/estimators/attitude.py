@@ -17,9 +17,10 @@ normal tilted toward or away from a camera), each refined by one local least-squ
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,6 +31,18 @@ from .geometry import moments_to_ellipse, normal_from_release, projection_jacobi
 __all__ = ["AttitudeData", "AttitudeFit", "fit_attitude", "normal_rotations", "rotation_between"]
 
 log = logging.getLogger(__name__)
+
+#: A detection whose RMS weighted residual exceeds this many times its camera's median (and
+#: :data:`OUTLIER_FLOOR`) is an outlier of the attitude fit. On rendered throws the largest
+#: residual of a clean camera was 1.4-3.9x its median; silhouettes of a disc half hidden by
+#: the hand that the tracker did not flag gave 5-10x.
+OUTLIER_FACTOR = 5.0
+#: Detections per camera (evenly spaced) and outline directions used to rank the coarse grid's
+#: starting points (the refinements use all detections and 96 directions).
+GRID_DETECTIONS = 12
+GRID_DIRECTIONS = 48
+#: Smallest residual treated as an outlier (weighted units; camera medians are 0.1-1.3).
+OUTLIER_FLOOR = 1.0
 
 
 @dataclass(frozen=True)
@@ -78,6 +91,8 @@ class AttitudeFit:
         ambiguity of a view): ``(roll, nose, delta_chi2)``, rad, with ``delta_chi2`` its sum of
         squared residuals above the solution's over ``max(chi2, 1)``; None when no other
         minimum was refined (given ``starts``, or a grid with a single basin).
+    rejected : dict of str to int
+        Detections left out per camera as outliers of the fit (``robust``).
     """
 
     roll: float
@@ -90,10 +105,11 @@ class AttitudeFit:
     ok: bool
     message: str = ""
     alternative: tuple | None = None
+    rejected: dict = field(default_factory=dict)
 
 
 def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter: float = 0.211,
-                 starts: tuple[tuple[float, float], ...] | None = None) -> AttitudeFit:
+                 starts: tuple[tuple[float, float], ...] | None = None, robust: bool = True) -> AttitudeFit:
     """Fit roll and nose to the silhouettes of all cameras.
 
     Parameters
@@ -106,6 +122,9 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
     starts : tuple of (roll, nose), optional
         Starting points, rad (default: the best minima of a coarse grid over +-60 deg roll and
         +-25 deg nose, each refined once).
+    robust : bool
+        Leave out detections whose residual exceeds :data:`OUTLIER_FACTOR` times the camera's
+        median (and :data:`OUTLIER_FLOOR`) and refit once (``AttitudeFit.rejected``).
 
     Returns
     -------
@@ -115,59 +134,99 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
     if not data:
         return AttitudeFit(math.nan, math.nan, np.full((2, 2), np.nan), np.full(3, np.nan), math.nan, {}, {},
                            False, "no clean silhouettes for the attitude")
-    jacs = [projection_jacobian(d.camera, d.positions) for d in data]
-    # measured covariance noise: boundary noise (~0.15 working px) times the blob size
-    weights = []
-    for d in data:
-        size = np.sqrt(np.maximum(np.trace(d.covariance, axis1=1, axis2=2), 1e-6))
-        weights.append(1.0 / (0.25 / d.scale * 2.0 * size + 0.05 / d.scale ** 2))
+    # every camera's detections in one stack (one compiled silhouette pass per evaluation)
     n_cam = len(data)
+    sizes = [len(d.positions) for d in data]
+    cam = np.repeat(np.arange(n_cam), sizes)  # camera of each detection
+    n_det = cam.size
+    jac_all = np.concatenate([projection_jacobian(d.camera, d.positions) for d in data])
+    rot_all = np.concatenate([np.broadcast_to(np.eye(3), (len(d.positions), 3, 3)) if d.rotations is None
+                              else d.rotations for d in data])
+    velocity = np.concatenate([d.velocity_px for d in data])
+    covariance = np.concatenate([d.covariance for d in data])
+    measured = _packed(covariance)
+    scales = np.array([d.scale for d in data], dtype=float)
+    scale = scales[cam]
+    # measured covariance noise: boundary noise (~0.15 working px) times the blob size
+    size = np.sqrt(np.maximum(np.trace(covariance, axis1=1, axis2=2), 1e-6))
+    weight = (1.0 / (0.25 / scale * 2.0 * size + 0.05 / scale ** 2))[:, None]
+    rows = np.arange(3 * n_det).reshape(n_det, 3)
     cache: dict = {}
 
+    def ellipses(normal, sub=slice(None), directions=96):
+        # silhouette ellipses (axes (..., n, 2), angle (..., n)) of the detections ``sub`` for
+        # release normal(s) (..., 3)
+        normals = np.einsum("nij,...j->...ni", rot_all[sub], normal)
+        lead, n = normals.shape[:-2], normals.shape[-2]
+        jac = np.broadcast_to(jac_all[sub], lead + (n, 2, 3)).reshape(-1, 2, 3)
+        axes, angle = moments_to_ellipse(silhouette_moments(jac, normals.reshape(-1, 3), diameter, directions)[1])
+        return axes.reshape(lead + (n, 2)), angle.reshape(lead + (n,))
+
     def silhouettes(roll, nose):
-        # the silhouettes depend on (roll, nose) only: the nuisances' finite-difference steps reuse them
+        # the silhouettes depend on (roll, nose) only: the nuisances reuse them
         key = (float(roll), float(nose))
         if key not in cache:
             if len(cache) > 64:
                 cache.clear()
-            normal = normal_from_release(roll, nose, pitch, yaw)
-            cache[key] = [moments_to_ellipse(silhouette_moments(
-                j, normal if d.rotations is None else d.rotations @ normal, diameter)[1])
-                for j, d in zip(jacs, data)]
+            cache[key] = ellipses(normal_from_release(roll, nose, pitch, yaw))
         return cache[key]
 
-    def predict(x, k):
-        axes, angle = silhouettes(x[0], x[1])[k]
-        # boundary offset of the segmentation: both semi-axes grow by delta
-        a = axes[:, 0] + x[2 + 2 * k]
-        b = np.maximum(axes[:, 1] + x[2 + 2 * k], 0.05)
-        c, s_ = np.cos(angle), np.sin(angle)
-        rot = np.stack([np.stack([c, -s_], -1), np.stack([s_, c], -1)], -2)
-        cov = np.einsum("nij,nj,nkj->nik", rot, np.stack([a * a / 4, b * b / 4], -1), rot)
-        expo = x[3 + 2 * k]
-        v = data[k].velocity_px
-        return cov + (expo ** 2 / 12.0) * np.einsum("ni,nj->nij", v, v)
+    def detection_residuals(x, sil, sub=slice(None)):
+        # weighted packed (xx, sqrt2 xy, yy) residuals of the detections ``sub``, shape (..., n, 3),
+        # and their derivatives by each detection's camera's boundary offset and exposure
+        c = cam[sub]
+        model, d_delta, d_expo = _model_moments(sil[0], sil[1], x[2 + 2 * c], x[3 + 2 * c], velocity[sub])
+        w = weight[sub]
+        return (model - measured[sub]) * w, d_delta * w, d_expo * w
+
+    def priors(x):
+        # weak priors on the nuisances: a boundary offset of a pixel, exposure below 1/250 s
+        out = np.empty(2 * n_cam)
+        out[0::2] = x[2::2] * scales
+        out[1::2] = x[3::2] / 4e-3
+        return out
 
     def residuals(x):
-        out = []
-        for k, d in enumerate(data):
-            diff = predict(x, k) - d.covariance
-            r = np.stack([diff[:, 0, 0], math.sqrt(2) * diff[:, 0, 1], diff[:, 1, 1]], axis=1)
-            out.append((r * weights[k][:, None]).ravel())
-            # weak priors on the nuisances: a boundary offset of a pixel, exposure below 1/250 s
-            out.append(np.array([x[2 + 2 * k] / (1.0 / d.scale), x[3 + 2 * k] / 4e-3]))
-        return np.concatenate(out)
+        return np.concatenate([detection_residuals(x, silhouettes(x[0], x[1]))[0].ravel(), priors(x)])
+
+    def jacobian(x):
+        # roll, nose by forward differences of the silhouettes (as scipy's 2-point scheme);
+        # the nuisances enter analytically
+        base = residuals(x)
+        jac = np.zeros((base.size, x.size))
+        for i in range(2):
+            h = _FD_STEP * (1.0 if x[i] >= 0 else -1.0) * max(1.0, abs(x[i]))
+            if not lower[i] <= x[i] + h <= upper[i]:
+                h = -h
+            xh = x.copy()
+            xh[i] += h
+            jac[:, i] = (residuals(xh) - base) / (xh[i] - x[i])
+        _, d_delta, d_expo = detection_residuals(x, silhouettes(x[0], x[1]))
+        jac[rows, 2 + 2 * cam[:, None]] = d_delta
+        jac[rows, 3 + 2 * cam[:, None]] = d_expo
+        k = np.arange(n_cam)
+        jac[3 * n_det + 2 * k, 2 + 2 * k] = scales
+        jac[3 * n_det + 2 * k + 1, 3 + 2 * k] = 1 / 4e-3
+        return jac
 
     lower = np.concatenate([[-1.5, -1.5], np.tile([-3.0, 0.0], n_cam)])
     upper = np.concatenate([[1.5, 1.5], np.tile([3.0, 5e-3], n_cam)])
     nuisance0 = np.tile([0.3, 5e-4], n_cam)
     if starts is None:
-        # coarse grid of the cost with the nuisances at their typical values, then one local
-        # refinement from each of the two best separated grid minima (the two-fold ambiguity)
+        # coarse grid of the cost with the nuisances at their typical values (all grid points in
+        # one pass, on at most GRID_DETECTIONS evenly spaced detections per camera and a coarser
+        # outline: the grid only ranks starts), then one local refinement from each of the two
+        # best separated grid minima (the two-fold ambiguity)
         grid = [(math.radians(r), math.radians(n)) for r in np.arange(-60.0, 60.1, 7.5)
                 for n in np.arange(-25.0, 25.1, 5.0)]
-        costs = np.array([float(np.sum(residuals(np.concatenate([g, nuisance0])) ** 2)) for g in grid])
-        cache.clear()
+        g = np.array(grid)
+        x_typ = np.concatenate([[0.0, 0.0], nuisance0])
+        offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        sub = np.concatenate([o + np.unique(np.linspace(0, n - 1, min(n, GRID_DETECTIONS)).round().astype(int))
+                              for o, n in zip(offsets, sizes)])
+        sil = ellipses(normal_from_release(g[:, 0], g[:, 1], pitch, yaw), sub, GRID_DIRECTIONS)
+        res = detection_residuals(x_typ, sil, sub)[0]
+        costs = np.sum(res ** 2, axis=(1, 2))
         order = np.argsort(costs)
         chosen = [grid[order[0]]]
         for i in order[1:]:
@@ -181,10 +240,29 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
     for s in starts:
         x0 = np.concatenate([s, nuisance0])
         x0 = np.clip(x0, lower + 1e-9, upper - 1e-9)
-        solutions.append(least_squares(residuals, x0, bounds=(lower, upper), method="trf", x_scale="jac",
-                                       max_nfev=100))
+        solutions.append(least_squares(residuals, x0, jac=jacobian, bounds=(lower, upper), method="trf",
+                                       x_scale="jac", max_nfev=100))
     solutions.sort(key=lambda sol: sol.cost)
     sol = solutions[0]
+    if robust:
+        # a detection the solution cannot explain (the disc partly hidden by the hand, another
+        # blob merged in) is left out and the rest refitted from the solutions found
+        chi = np.sqrt(np.mean(detection_residuals(sol.x, silhouettes(sol.x[0], sol.x[1]))[0] ** 2, axis=-1))
+        keep = np.ones(n_det, bool)
+        for k in range(n_cam):
+            mine = cam == k
+            keep[mine] = chi[mine] <= max(OUTLIER_FACTOR * float(np.median(chi[mine])), OUTLIER_FLOOR)
+        if not keep.all():
+            masks = np.split(keep, np.cumsum(sizes)[:-1])
+            kept = [dataclasses.replace(d, positions=d.positions[m], velocity_px=d.velocity_px[m],
+                                        covariance=d.covariance[m],
+                                        rotations=None if d.rotations is None else d.rotations[m])
+                    for d, m in zip(data, masks)]
+            rejected = {d.camera.name: int((~m).sum()) for d, m in zip(data, masks) if not m.all()}
+            log.info("attitude: detections left out as outliers of the silhouette fit: %s", rejected)
+            refit = fit_attitude(kept, pitch, yaw, diameter=diameter,
+                                 starts=tuple((float(o.x[0]), float(o.x[1])) for o in solutions), robust=False)
+            return dataclasses.replace(refit, rejected=rejected)
     r = sol.fun
     dof = max(r.size - sol.x.size, 1)
     chi2 = float(r @ r / dof)
@@ -203,6 +281,49 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
     return AttitudeFit(float(sol.x[0]), float(sol.x[1]), cov, normal, chi2, used, blur, ok,
                        "" if ok else "attitude fit at its bounds", alternative)
 
+
+#: Relative forward-difference step of the (roll, nose) derivatives (scipy's 2-point default).
+_FD_STEP = float(np.finfo(float).eps) ** 0.5
+
+
+def _model_moments(axes, angle, delta, expo, velocity):
+    """Predicted packed silhouette covariance with the nuisances, and its derivatives by them.
+
+    Parameters
+    ----------
+    axes : ndarray, shape (..., N, 2), px
+        Semi-axes of the predicted silhouette's ellipse (:func:`.geometry.moments_to_ellipse`).
+    angle : ndarray, shape (..., N), rad
+    delta : ndarray, shape (N,), px
+        Boundary offset of the segmentation (both semi-axes grow by it), per detection.
+    expo : ndarray, shape (N,), s
+        Exposure time (motion blur along the image velocity), per detection.
+    velocity : ndarray, shape (N, 2), px/s
+
+    Returns
+    -------
+    model, d_delta, d_expo : ndarray, shape (..., N, 3)
+        :func:`_packed` covariance (px^2) and its derivatives (per px, per s).
+    """
+    a = axes[..., 0] + delta
+    b_raw = axes[..., 1] + delta
+    b = np.maximum(b_raw, 0.05)
+    c, s = np.cos(angle), np.sin(angle)
+    cc, ss, cs = c * c, s * s, math.sqrt(2) * c * s
+    la, lb = a * a / 4, b * b / 4
+    da, db = a / 2, np.where(b_raw > 0.05, b / 2, 0.0)
+    vv = np.stack([velocity[:, 0] ** 2, math.sqrt(2) * velocity[:, 0] * velocity[:, 1], velocity[:, 1] ** 2], -1)
+
+    def rotated(p, q):
+        return np.stack([cc * p + ss * q, cs * (p - q), ss * p + cc * q], -1)
+
+    blur = (expo ** 2 / 12.0)[:, None] * vv
+    return rotated(la, lb) + blur, rotated(da, db), np.broadcast_to((expo / 6.0)[:, None] * vv, a.shape + (3,))
+
+
+def _packed(m):
+    """(..., 2, 2) symmetric -> (..., 3) ``(xx, sqrt(2) xy, yy)`` (the Frobenius norm kept)."""
+    return np.stack([m[..., 0, 0], math.sqrt(2) * m[..., 0, 1], m[..., 1, 1]], axis=-1)
 
 def rotation_between(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Smallest rotations taking unit vectors ``a`` to ``b``.

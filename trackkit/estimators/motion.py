@@ -1,8 +1,9 @@
 """Joint 3D motion fit of the disc just after release, from every near camera that saw it.
 
-Model (field frame, m, s): ``p(t) = p0 + v0 t + a t^2 / 2`` over the first ~0.15 s of flight
-(gravity, drag and lift change little over that time: the neglected jerk moves the disc by a
-few millimetres). Camera ``c`` sees the disc at video time ``s``; field time is ``t = s - tau_c``
+Model (field frame, m, s): ``p(t) = p0 + v0 t + a t^2 / 2 (+ c(t))`` over the first ~0.15 s of
+flight; ``c(t)``, the flight model's departure from a constant acceleration (the jerk of lift
+and drag settling after release), is optional and predicted by the caller (``curvature``).
+Camera ``c`` sees the disc at video time ``s``; field time is ``t = s - tau_c``
 (the cameras are not synchronised: each offset ``tau_c`` is a free parameter; relative offsets
 are fixed by the geometry wherever two cameras see the same stretch of flight).
 
@@ -90,6 +91,8 @@ class MotionFit:
         camera consistent with the others; a wrong blob or a camera off by a frame gives much more).
     tau_shift : dict of str to float
         Fitted release video time minus its prior, in prior standard deviations.
+    curvature : callable or None
+        The ``curvature`` the fit was made with (:meth:`position` includes it).
     """
 
     p0: NDArray[np.float64]
@@ -104,6 +107,13 @@ class MotionFit:
     message: str = ""
     normalized_rms: dict = field(default_factory=dict)
     tau_shift: dict = field(default_factory=dict)
+    curvature: object = field(default=None, repr=False)
+
+    def position(self, t) -> NDArray[np.float64]:
+        """Fitted disc centre at field times ``t`` (shape (N,), s), shape (N, 3), m (with the curvature)."""
+        t = np.asarray(t, dtype=float)
+        pos = self.p0 + self.v0 * t[..., None] + 0.5 * self.a * t[..., None] ** 2
+        return pos if self.curvature is None else pos + self.curvature(t)
 
     def derived(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Speed (m/s), pitch (rad), yaw (rad) and their 3x3 covariance."""
@@ -149,7 +159,7 @@ def _initial(tracks: list[CameraTrackData], release_height: float) -> NDArray[np
 
 def fit_motion(tracks: list[CameraTrackData], *, release_height: float = 1.5,
                release_anchor: str = "origin", diameter: float = 0.211,
-               size_weight: float = 0.3) -> MotionFit:
+               size_weight: float = 0.3, curvature=None) -> MotionFit:
     """Fit the ballistic-with-drag motion model to the detections of all cameras.
 
     Parameters
@@ -164,6 +174,13 @@ def fit_motion(tracks: list[CameraTrackData], *, release_height: float = 1.5,
         Disc diameter, m (apparent-size residuals).
     size_weight : float
         Weight of the apparent-size residuals relative to their nominal noise.
+    curvature : callable, optional
+        ``curvature(t) -> (N, 3)`` m: the flight's displacement beyond its quadratic Taylor
+        expansion at release (zero with zero slope and curvature at ``t = 0``), added to the
+        model at field times ``t``. Lift and drag change quickly after release (the angle of
+        attack and the airspeed settle), so the acceleration is not constant over the window:
+        in a 6 m/s cross-wind the quadratic alone biased the pitch by ~0.9 deg. The caller
+        predicts it with the flight model from a first fit.
 
     Returns
     -------
@@ -180,7 +197,8 @@ def fit_motion(tracks: list[CameraTrackData], *, release_height: float = 1.5,
 
     def model(x, tr, k):
         t = tr.pts - x[9 + k]
-        return x[0:3] + x[3:6] * t[:, None] + 0.5 * x[6:9] * t[:, None] ** 2
+        pos = x[0:3] + x[3:6] * t[:, None] + 0.5 * x[6:9] * t[:, None] ** 2
+        return pos if curvature is None else pos + curvature(t)
 
     def residuals(x, anchor):
         out = []
@@ -193,7 +211,8 @@ def fit_motion(tracks: list[CameraTrackData], *, release_height: float = 1.5,
                 ok = np.isfinite(tr.major)
                 if np.any(ok):
                     pred = radius * _major_scale(tr.camera, pos[ok])
-                    out.append(size_weight * (tr.major[ok] - pred) / (0.05 * pred + 0.3))
+                    r = size_weight * (tr.major[ok] - pred) / (0.05 * pred + 0.3)
+                    out.append(np.where(np.isfinite(r), r, 50.0))
             out.append(np.array([(x[9 + k] - tr.tau0) / tr.tau_sigma]))
         # a ~ gravity + aerodynamic acceleration (|drag|, |lift| up to ~30 m/s^2)
         out.append((x[6:9] - GRAVITY) / 30.0)
@@ -254,7 +273,7 @@ def fit_motion(tracks: list[CameraTrackData], *, release_height: float = 1.5,
     message = "" if ok else f"motion fit failed ({sol.message}; speed {speed:.1f} m/s)"
     return MotionFit(x[0:3].copy(), x[3:6].copy(), x[6:9].copy(),
                      {n: float(x[9 + k]) for k, n in enumerate(names)}, cov, rms, chi2, used, ok, message,
-                     nrms, shift)
+                     nrms, shift, curvature)
 
 
 def _major_scale(camera, points: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -274,13 +293,19 @@ def _major_scale(camera, points: NDArray[np.float64]) -> NDArray[np.float64]:
 
     Returns
     -------
-    ndarray, shape (N,), pixels per m
+    ndarray, shape (N,), pixels per m (NaN where the point does not project)
     """
     jac = projection_jacobian(camera, points)
     ray = points - camera.center
     ray /= np.linalg.norm(ray, axis=1, keepdims=True)
     across = np.eye(3)[None] - ray[:, :, None] * ray[:, None, :]
-    return np.linalg.svd(jac @ across, compute_uv=False)[:, 0]
+    m = jac @ across
+    out = np.full(points.shape[0], np.nan)
+    # a point the lens cannot project (behind the camera, outside the model) has no scale
+    finite = np.all(np.isfinite(m), axis=(1, 2))
+    if finite.any():
+        out[finite] = np.linalg.svd(m[finite], compute_uv=False)[:, 0]
+    return out
 
 
 def apparent_major(covariance: NDArray[np.float64]) -> NDArray[np.float64]:
