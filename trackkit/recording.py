@@ -449,8 +449,9 @@ class _ThrowLogger:
         t_disc = np.concatenate([[self.start], sim.t]) if self.start < 0.0 else sim.t
         rec.send_columns(disc, indexes=[_time_column(t_disc)],
                          columns=rr.Transform3D.columns(translation=sim.position[held]))
-        rec.log(f"{disc}/marker", rr.Points3D([[0.0, 0.0, 0.0]], colors=[_COLORS["disc"]],
-                                              radii=rr.Radius.ui_points(7.0)), static=True)
+        # white: it must stand out against the orange landing area at the landing
+        rec.log(f"{disc}/marker", rr.Points3D([[0.0, 0.0, 0.0]], colors=[(250, 250, 250)],
+                                              radii=rr.Radius.ui_points(8.0)), static=True)
         mesh = _disc_mesh(self.review.disc_diameter)
         if mesh is not None:
             vertices, faces, normals = mesh
@@ -561,7 +562,7 @@ class _ThrowLogger:
                 note = f"{note} — {camera.status}" if note else camera.status
             note = note if len(note) <= 90 else note[:87] + "..."
             rec.log(f"{entity}/overlays/note",
-                    rr.Points2D([[0.5 * w, 0.06 * h]], colors=[_COLORS["missing"]], radii=rr.Radius.ui_points(1.0),
+                    rr.Points2D([[0.5 * w, 0.16 * h]], colors=[_COLORS["missing"]], radii=rr.Radius.ui_points(1.0),
                                 labels=[note], show_labels=True, draw_order=53.0), static=True)
         self._overlays(camera, entity, scale, origin, copy, frame_times, release_pts)
         self._status(camera, copy, "")
@@ -678,7 +679,7 @@ class _ThrowLogger:
         rec.log(f"{over}/release", rr.Boxes2D(mins=[[2.0, 2.0]], sizes=[[w - 4.0, h - 4.0]],
                                               colors=[_COLORS["release"]], radii=rr.Radius.ui_points(3.0),
                                               draw_order=50.0))
-        rec.log(f"{over}/release/label", rr.Points2D([[0.3 * w, 0.07 * h]], colors=[_COLORS["release"]],
+        rec.log(f"{over}/release/label", rr.Points2D([[0.5 * w, 0.07 * h]], colors=[_COLORS["release"]],
                                                      radii=rr.Radius.ui_points(4.0), labels=[label],
                                                      show_labels=True, draw_order=51.0))
         rec.set_time(TIMELINE, duration=t_clear)
