@@ -92,6 +92,7 @@ __all__ = [
     "VideoTruncatedError",
     "VideoWriter",
     "find_gaps",
+    "frame_array",
     "probe",
     "read_frames",
     "read_timestamps",
@@ -620,6 +621,57 @@ def _convert_planar_420(frame, *, gray: bool, roi: tuple[int, int, int, int] | N
     return bgr
 
 
+def _planar_luma_shrunk(frame, roi, shrink: int) -> np.ndarray:
+    """Block-averaged luma of a yuv420p frame's crop, mapped to full range after shrinking."""
+    x0, y0, x1, y1 = roi if roi is not None else (0, 0, frame.width, frame.height)
+    h, w = (y1 - y0) // shrink, (x1 - x0) // shrink
+    luma = _plane(frame, 0)[y0:y0 + h * shrink, x0:x0 + w * shrink]
+    # an exact integer factor: OpenCV's block-averaging path (the general one is ~10x slower)
+    small = cv2.resize(luma, (w, h), interpolation=cv2.INTER_AREA)
+    full_range = _PLANAR_420[frame.format.name] or frame.color_range == 2
+    return small if full_range else cv2.LUT(small, _LIMITED_TO_FULL)
+
+
+def frame_array(frame: av.VideoFrame, *, gray: bool = False,
+                roi: tuple[int, int, int, int] | None = None, shrink: int = 1) -> np.ndarray:
+    """Pixels of a decoded frame (e.g. from ``read_frames(..., raw=True)``), only inside ``roi``.
+
+    Parameters
+    ----------
+    frame : av.VideoFrame
+    gray : bool, default False
+        Luma, full range, shape (H, W), instead of BGR, shape (H, W, 3).
+    roi : (x0, y0, x1, y1), optional
+        Half-open crop in pixels, inside the frame (not checked here: :func:`read_frames`
+        checks its own ``roi``).
+    shrink : int, default 1
+        Luma only: average blocks of ``shrink`` x ``shrink`` pixels (the crop's size rounded
+        down to whole blocks), before the range mapping, so the mapping runs on the small image.
+
+    Returns
+    -------
+    ndarray, uint8
+        A new contiguous array (the decoder's buffer is not kept alive). For yuv420p only the
+        crop is converted; the pixels are those of the crop of the whole converted picture.
+    """
+    if isinstance(shrink, bool) or not isinstance(shrink, int) or shrink < 1:
+        raise ValueError(f"shrink must be an int >= 1, got {shrink!r}")
+    if shrink > 1 and not gray:
+        raise ValueError("shrink applies to luma only (gray=True)")
+    if frame.format.name in _PLANAR_420:
+        if shrink > 1:
+            return _planar_luma_shrunk(frame, roi, shrink)
+        return _convert_planar_420(frame, gray=gray, roi=roi)
+    image = frame.to_ndarray(format="gray" if gray else "bgr24")
+    if roi is not None:
+        x0, y0, x1, y1 = roi
+        image = image[y0:y1, x0:x1].copy()
+    if shrink > 1:
+        h, w = image.shape[0] // shrink, image.shape[1] // shrink
+        image = cv2.resize(image[:h * shrink, :w * shrink], (w, h), interpolation=cv2.INTER_AREA)
+    return image
+
+
 class FrameReader(Iterator[Frame]):
     """Iterator over the frames of a stretch of video; returned by :func:`read_frames`.
 
@@ -862,14 +914,7 @@ class FrameReader(Iterator[Frame]):
         self.dropped_pts.append(seconds)
 
     def _image(self, frame) -> np.ndarray:
-        if frame.format.name in _PLANAR_420:
-            return _convert_planar_420(frame, gray=self.gray, roi=self.roi)
-        image = frame.to_ndarray(format="gray" if self.gray else "bgr24")
-        if self.roi is not None:
-            x0, y0, x1, y1 = self.roi
-            # A copy, so the full decoded picture is not kept alive by a small crop.
-            image = image[y0:y1, x0:x1].copy()
-        return image
+        return frame_array(frame, gray=self.gray, roi=self.roi)
 
     def _report(self, problems: list[str]) -> None:
         unique = problems

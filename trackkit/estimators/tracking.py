@@ -27,7 +27,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from trackkit.video import VideoError, probe, read_frames, read_timestamps
+from trackkit.video import VideoError, frame_array, probe, read_frames, read_timestamps
 
 __all__ = ["SearchResult", "DiscObservations", "search_flight", "measure_disc", "flight_fan"]
 
@@ -434,24 +434,25 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     roi = _roi_from(fan_px, camera.size, margin=1.5 * float(fan_d.max()))
     q = max(1, int(d_med // 14))
     x0, y0, x1, y1 = roi
-    images = []
+    # whole blocks of q x q pixels (an exact integer shrink is the fast one)
+    x1, y1 = x0 + (x1 - x0) // q * q, y0 + (y1 - y0) // q * q
+    # one array for the whole stretch (the file's frame count; a longer file grows it)
+    stack = np.empty((max(len(all_pts), 8), (y1 - y0) // q, (x1 - x0) // q), np.uint8)
     frames = []
     pts = []
-    # only the region is converted (luma straight from the decoded planes)
-    reader = read_frames(path, gray=True, roi=roi, strict=False)
+    # only the region is converted (luma straight from the decoded planes, shrunk first)
+    reader = read_frames(path, raw=True, strict=False)
     with reader:
         for frame in reader:
-            crop = frame.image
-            if q > 1:
-                crop = cv2.resize(crop, ((x1 - x0) // q, (y1 - y0) // q), interpolation=cv2.INTER_AREA)
-            images.append(crop)
+            if len(frames) == len(stack):
+                stack = np.concatenate([stack, np.empty_like(stack)])
+            stack[len(frames)] = frame_array(frame.image, gray=True, roi=(x0, y0, x1, y1), shrink=q)
             frames.append(frame.index)
             pts.append(frame.pts)
     truncated = str(reader.error) if reader.truncated else ""
-    if len(images) < 8:
-        return _replace(empty, status=f"only {len(images)} frames decoded", truncated=truncated)
-    stack = np.stack(images)
-    del images
+    if len(frames) < 8:
+        return _replace(empty, status=f"only {len(frames)} frames decoded", truncated=truncated)
+    stack = stack[:len(frames)]
     kept = {}
     if q == 1:
         kept = {"origin": (x0, y0), "frames": np.asarray(frames, np.int64), "pts": np.asarray(pts, float),
@@ -515,6 +516,26 @@ def _predict(search: SearchResult, pts: NDArray) -> NDArray:
     return out
 
 
+#: Apparent disc diameter the measure pass works at, px: the working scale is 1/k, the
+#: smallest integer k that brings the disc to this size or below (integer factors keep the
+#: working pixel grid of every crop aligned with that of the whole region).
+MEASURE_DISC_PX = 56.0
+#: Background frames of the measure pass (spread over its stretch).
+MEASURE_BACKGROUND_FRAMES = 15
+
+
+def _local_window(centre, half: int, size: tuple[int, int]) -> tuple[int, int, int, int] | None:
+    """Working-pixel window ``(u0, v0, u1, v1)`` of half-size ``half`` around ``centre``, clipped."""
+    if not np.all(np.isfinite(centre)):
+        return None
+    w, h = size
+    cu, cv = int(round(float(centre[0]))), int(round(float(centre[1])))
+    u0, v0, u1, v1 = max(0, cu - half), max(0, cv - half), min(w, cu + half + 1), min(h, cv + half + 1)
+    if u1 - u0 < 4 or v1 - v0 < 4:
+        return None
+    return u0, v0, u1, v1
+
+
 def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after: int = 44,
                  diameter: float = 0.211) -> DiscObservations:
     """Measure pass: colour moments of the disc in the frames around its release.
@@ -531,6 +552,13 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after:
     Returns
     -------
     DiscObservations
+
+    Notes
+    -----
+    The region the disc crosses in those frames is converted whole only in the
+    :data:`MEASURE_BACKGROUND_FRAMES` frames that make the background; in every frame only a
+    window around the disc's predicted position is converted and measured. Where the search
+    already holds the region (luma at full resolution), nothing is decoded again.
     """
     all_pts = search.all_pts
     first = int(np.searchsorted(all_pts, search.pts[0] - 1e-6))
@@ -541,7 +569,8 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after:
     pred = _predict(search, want_pts)
     ref_area = float(np.median(search.area[len(search.area) // 3:]))
     d_px = 2 * math.sqrt(max(ref_area, 4.0) / math.pi)
-    scale = min(1.0, 56.0 / d_px)
+    k = max(1, math.ceil(d_px / MEASURE_DISC_PX - 1e-9))
+    scale = 1.0 / k
     w, h = camera.size
     ok = np.all(np.isfinite(pred), axis=1)
     margin = 1.6 * max(d_px, 12.0) + 8
@@ -549,56 +578,90 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after:
     y0 = int(max(0, np.floor(pred[ok, 1].min() - margin)))
     x1 = int(min(w, np.ceil(pred[ok, 0].max() + margin)))
     y1 = int(min(h, np.ceil(pred[ok, 1].max() + margin)))
-    sw, sh = max(1, int(round((x1 - x0) * scale))), max(1, int(round((y1 - y0) * scale)))
-    images, frames, pts = [], [], []
     kept = search.stack
-    if kept and scale >= 1.0:
-        # the search decoded this region of every frame already (luma): no second decode
+    reuse = bool(kept) and k == 1
+    if reuse:
         kx0, ky0 = kept["origin"]
         kh, kw = kept["images"].shape[1:3]
         x0, y0, x1, y1 = max(x0, kx0), max(y0, ky0), min(x1, kx0 + kw), min(y1, ky0 + kh)
+    # whole working pixels only: the region's size a multiple of k
+    x1, y1 = x0 + (x1 - x0) // k * k, y0 + (y1 - y0) // k * k
+    sw, sh = (x1 - x0) // k, (y1 - y0) // k
+    # per-frame window: the search's prediction can be off by about a disc before the first
+    # detection (extrapolated), hence a disc more than the region's margin
+    half = int(math.ceil((margin + d_px) * scale))
+
+    def to_working(points):
+        return (np.asarray(points, float) - (x0, y0) + 0.5) * scale - 0.5
+
+    frames, pts, patches, windows = [], [], [], []
+    samples: list[NDArray] = []
+    if reuse:
+        # the search decoded this region of every frame already (luma): no second decode
         sel = np.flatnonzero((kept["pts"] >= want_pts[0] - 1e-9) & (kept["pts"] < want_pts[-1] + 0.5 * period))
-        for i in sel:
-            images.append(np.ascontiguousarray(kept["images"][i, y0 - ky0:y1 - ky0, x0 - kx0:x1 - kx0]))
-            frames.append(int(kept["frames"][i]))
-            pts.append(float(kept["pts"][i]))
+        region = kept["images"][sel, y0 - ky0:y1 - ky0, x0 - kx0:x1 - kx0]
+        frames = [int(f) for f in kept["frames"][sel]]
+        pts = [float(t) for t in kept["pts"][sel]]
+        take = np.linspace(0, len(sel) - 1, min(len(sel), MEASURE_BACKGROUND_FRAMES)).astype(int) if len(sel) else []
+        samples = [region[i] for i in take]
+        for i, t in enumerate(pts):
+            win = _local_window(to_working(_predict(search, np.array([t]))[0]), half, (sw, sh))
+            windows.append(win)
+            patches.append(None if win is None else region[i, win[1]:win[3], win[0]:win[2]])
     else:
-        # colour converted only inside the rectangle the disc crosses
+        take = set(np.linspace(0, len(want_pts) - 1, min(len(want_pts), MEASURE_BACKGROUND_FRAMES)).astype(int).tolist())
         reader = read_frames(path, start=float(want_pts[0]), stop=float(want_pts[-1]) + 0.5 * period,
-                             roi=(x0, y0, x1, y1), strict=False)
+                             raw=True, strict=False)
         with reader:
             for frame in reader:
-                crop = frame.image
-                if scale < 1.0:
-                    crop = cv2.resize(crop, (sw, sh), interpolation=cv2.INTER_AREA)
-                images.append(np.ascontiguousarray(crop))
+                position = len(frames)
+                win = _local_window(to_working(_predict(search, np.array([frame.pts]))[0]), half, (sw, sh))
+                if position in take:
+                    # a background frame: the whole region, colour converted only there
+                    whole = frame_array(frame.image, roi=(x0, y0, x1, y1))
+                    if k > 1:
+                        whole = cv2.resize(whole, (sw, sh), interpolation=cv2.INTER_AREA)
+                    samples.append(whole)
+                    patch = None if win is None else whole[win[1]:win[3], win[0]:win[2]]
+                elif win is not None:
+                    u0, v0, u1, v1 = win
+                    patch = frame_array(frame.image, roi=(x0 + u0 * k, y0 + v0 * k, x0 + u1 * k, y0 + v1 * k))
+                    if k > 1:
+                        patch = cv2.resize(patch, (u1 - u0, v1 - v0), interpolation=cv2.INTER_AREA)
+                else:
+                    patch = None
                 frames.append(frame.index)
                 pts.append(frame.pts)
-    n = len(images)
+                windows.append(win)
+                patches.append(patch)
+    n = len(frames)
     nan2 = np.full((n, 2), np.nan)
-    if n < 4:
+    if n < 4 or len(samples) < 3:
         return DiscObservations(np.asarray(frames, np.int64), np.asarray(pts), np.zeros(n, bool), nan2,
                                 np.full((n, 2, 2), np.nan), np.full(n, np.nan), np.zeros(n, bool),
                                 np.full(n, np.nan), scale, {}, status="too few frames around the release")
-    stack = np.stack(images)
     pts = np.asarray(pts)
-    sample = stack[np.linspace(0, n - 1, min(n, 15)).astype(int)]
-    background = np.median(sample, axis=0).astype(np.float32)
-    bg_level = float(np.median(background)) + 1e-3
-    pred = _predict(search, pts)
-    pred_w = (pred - (x0, y0)) * scale + (scale - 1) / 2 * 0  # working coordinates
+    background = np.median(np.stack(samples), axis=0).astype(np.float32)
+    background_u8 = background.astype(np.uint8)
+    pred_w = to_working(_predict(search, pts))
     found = np.zeros(n, bool)
     contact = np.zeros(n, bool)
     centre = np.full((n, 2), np.nan)
     cov = np.full((n, 2, 2), np.nan)
     area = np.full(n, np.nan)
     sigma = np.full(n, np.nan)
-    ref_w = ref_area * scale * scale
-    k3 = np.ones((3, 3), np.uint8)
+    k3 = _KERNEL3
+    # the working stack for the spin estimator and overlays: each frame's window on the background
+    stack = np.repeat(background_u8[None], n, axis=0)
     for i in range(n):
-        img = stack[i].astype(np.float32)
-        gain = float(np.median(stack[i][::3, ::3])) / bg_level
-        diff = np.abs(img - gain * background)
+        if windows[i] is None or patches[i] is None:
+            continue
+        u0, v0, u1, v1 = windows[i]
+        stack[i, v0:v1, u0:u1] = patches[i]
+        img = patches[i].astype(np.float32)
+        bg = background[v0:v1, u0:u1]
+        gain = float(np.median(patches[i][::3, ::3])) / (float(np.median(bg[::3, ::3])) + 1e-3)
+        diff = np.abs(img - gain * bg)
         if diff.ndim == 3:
             diff = diff.max(axis=2)
         noise = 1.48 * float(np.median(diff[::2, ::2])) + 1.0
@@ -606,13 +669,13 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after:
         mask = (diff > thr).astype(np.uint8)
         mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, k3)
         count, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        if count <= 1 or not np.all(np.isfinite(pred_w[i])):
+        if count <= 1:
             continue
-        px, py = pred_w[i]
+        local = pred_w[i] - (u0, v0)
         gate = max(0.8 * d_px * scale, 6.0)
-        dist = np.linalg.norm(cents[1:] - pred_w[i], axis=1)
+        dist = np.linalg.norm(cents[1:] - local, axis=1)
         inside = np.zeros(count - 1, bool)
-        ix, iy = int(round(px)), int(round(py))
+        ix, iy = int(round(local[0])), int(round(local[1]))
         if 0 <= iy < mask.shape[0] and 0 <= ix < mask.shape[1] and labels[iy, ix] > 0:
             inside[labels[iy, ix] - 1] = True
         cand = np.flatnonzero((dist < gate) | inside)
@@ -634,9 +697,10 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after:
         m = cv2.moments(alpha)
         if m["m00"] <= 1.0:
             continue
-        cx, cy = m["m10"] / m["m00"], m["m01"] / m["m00"]
+        cx, cy = m["m10"] / m["m00"] + u0, m["m01"] / m["m00"] + v0
         c = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"]
         sx, sy, bw_, bh_ = stats[j, 0], stats[j, 1], stats[j, 2], stats[j, 3]
+        # touching the window's edge: part of the blob may lie outside it
         clipped = sx <= 0 or sy <= 0 or sx + bw_ >= mask.shape[1] or sy + bh_ >= mask.shape[0]
         # other foreground components reaching within 2 px of the disc (the hand, the arm)
         zone = cv2.dilate(filled, k3, iterations=2) > 0
