@@ -53,6 +53,10 @@ def test_process_rendered_session(rendered, tmp_path, capsys):
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["calibration"]["status"].startswith("calibrated")
     assert {"throws/01/drone.mp4", "throws/01/back.mp4"} <= set(manifest["throws"][0]["inputs"])
+    # the drone pass ran in its own thread beside the near cameras: its time is its own, and the
+    # throw waited for it at most that long after the release measurement
+    timings = manifest["throws"][0]["timings"]
+    assert timings["drone_s"] > 0 and 0 <= timings["drone_wait_s"] <= timings["drone_s"] + 0.05
     # a second run reuses the throw (keyed on the inputs), a forced one does not
     again = process_session(rendered, out, settings=ProcessSettings(monte_carlo_samples=50, recording=False,
                                                                    progress=False))

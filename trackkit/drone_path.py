@@ -1737,6 +1737,7 @@ def track_drone_clip(
     settings: DroneTrackSettings | None = None,
     stride: int = 3,
     min_inliers: int = 40,
+    work_width: int = 1920,
     review_copy: ReviewCopyRequest | None = None,
     progress: bool | str = False,
 ) -> DroneClipResult:
@@ -1773,6 +1774,9 @@ def track_drone_clip(
         Register every n-th frame.
     min_inliers : int, default 40
         RANSAC inliers a registered frame needs (fewer: interpolated, and reported).
+    work_width : int, default 1920
+        px: frames wider than this are registered at this width (the registrar's own scaling;
+        the features of a 4K frame are found on a 1920 px copy by default).
     review_copy : ReviewCopyRequest, optional
         Also encode a downscaled AV1 copy of the stretch around the flight from the decoded
         pictures (scaled straight from the decoder's yuv420p, no BGR round trip).
@@ -1787,7 +1791,8 @@ def track_drone_clip(
     tracking = (np.asarray(release_xy, dtype=np.float64).reshape(2), float(release_height),
                 settings or DroneTrackSettings())
     return _drone_pass(video, gcps, camera=camera, height=height, start=start, stop=stop, stride=stride,
-                       options={"min_inliers": min_inliers}, tracking=tracking, review_copy=review_copy,
+                       options={"min_inliers": min_inliers, "work_width": work_width}, tracking=tracking,
+                       review_copy=review_copy,
                        progress=progress)
 
 

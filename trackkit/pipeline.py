@@ -96,6 +96,9 @@ class ProcessSettings:
     registration_stride : int
         Register every n-th drone frame and interpolate the others
         (:func:`trackkit.drone_path.clip_ground_map`).
+    registration_work_width : int
+        px: drone frames wider than this are registered on a copy of this width (the feature
+        matching's cost grows with the pixels; calibration's default 1920).
     progress : bool
         tqdm progress bars (per throw and camera).
     """
@@ -111,6 +114,7 @@ class ProcessSettings:
     drone: DroneTrackSettings = field(default_factory=DroneTrackSettings)
     registration_min_inliers: int = 15
     registration_stride: int = 3
+    registration_work_width: int = 1920
     progress: bool = True
 
     def __post_init__(self) -> None:
@@ -121,6 +125,9 @@ class ProcessSettings:
             raise ValueError(f"monte_carlo_samples: expected 0 (no Monte Carlo) or an integer >= 3, got {samples!r}")
         if self.parallax_iterations < 0:
             raise ValueError(f"parallax_iterations: expected >= 0, got {self.parallax_iterations}")
+        width = self.registration_work_width
+        if isinstance(width, bool) or not isinstance(width, int) or width < 64:
+            raise ValueError(f"registration_work_width: expected an integer >= 64 (px), got {width!r}")
 
     def key_fields(self) -> dict[str, Any]:
         """The settings that change a throw's results (part of the cache key)."""
@@ -128,6 +135,7 @@ class ProcessSettings:
                 "parallax_iterations": self.parallax_iterations, "drone": asdict(self.drone),
                 "registration_min_inliers": self.registration_min_inliers,
                 "registration_stride": self.registration_stride,
+                "registration_work_width": self.registration_work_width,
                 "recording": self.recording}
 
 
@@ -423,6 +431,7 @@ def _drone_path(session: Session, throw: Throw, cameras: dict, extras: dict, rel
         return track_drone_clip(video, points, camera=camera, height=height, release_xy=release_xy,
                                 release_height=throw.release_height, settings=settings.drone,
                                 stride=settings.registration_stride, min_inliers=settings.registration_min_inliers,
+                                work_width=settings.registration_work_width,
                                 review_copy=request, progress=f"throw {throw.id} drone" if settings.progress else False)
 
     clip = run(gcps)
