@@ -545,3 +545,16 @@ def test_release_marker_on_the_frame_nearest_the_release_when_the_given_frame_is
     _, labels = rec.column("/world/cameras/side/overlays/release/label", "Points2D:labels")
     assert f"given frame {side.release_frame + 3} is +" in labels[0][0]
     assert "the given release frame is +" in rec.text("/world/cameras/side/status")
+
+
+def test_a_throw_without_simulation_says_why_in_place_of_the_plots(throw, tmp_path):
+    synthetic, out, _ = throw
+    side = dataclasses.replace(synthetic.review.camera("side"),
+                               review_video=out.path.parent / "review" / "01_side_review.mp4")
+    review = ThrowReview(throw="09", cameras=[side], status="partial", message="spin not measured")
+    result = recording.write_throw_recording(review, tmp_path / "09.rrd")
+    rec = Recording(result.path)
+    assert "Throw 09 (partial): spin not measured" in rec.text("/info/simulation")
+    assert "/plots/speed" not in rec.entities and "/world/simulated/disc" not in rec.entities
+    blueprint = _blueprint_strings(result.path)
+    assert "not simulated" in blueprint and "disc close-up" not in blueprint

@@ -728,6 +728,12 @@ class _ThrowLogger:
         review = self.review
         self.rec.log(self.path("info/parameters"),
                      rr.TextDocument(parameters_markdown(review), media_type="text/markdown"), static=True)
+        if review.simulated is None:
+            # shown in place of the (empty) plots and disc close-up
+            why = review.message or "no simulation was given"
+            self.rec.log(self.path("info/simulation"), rr.TextDocument(
+                f"# Not simulated\n\nThrow {review.throw} ({review.status}): {why}\n\nNo time series and no "
+                "simulated disc; the field shows the measured path.", media_type="text/markdown"), static=True)
         lines = [f"# Cameras of throw {review.throw}", ""]
         for role in ROLES:
             state = cameras.get(role, "not logged")
@@ -946,11 +952,16 @@ def throw_blueprint(review: ThrowReview, cameras: dict[str, str] | None = None, 
         *[rrb.TextDocumentView(origin=f"{camera_entity(role)}/status", name=f"{role}") for role in ROLES],
         active_tab=0,
     )
+    if sim is None:
+        # nothing to plot and no simulated disc: say why instead of empty views
+        plots = rrb.TextDocumentView(origin="info/simulation", name="not simulated")
+        top_right = field_view
+    else:
+        top_right = rrb.Horizontal(field_view, disc_view, column_shares=[2.4, 1.0])
     layout = rrb.Horizontal(
         rrb.Vertical(rrb.Grid(*views, grid_columns=2), plots, row_shares=[3.0, 1.2]),
         # the parameter table is wide (value, ±, unit, provenance, note): it gets the full width
-        rrb.Vertical(rrb.Horizontal(field_view, disc_view, column_shares=[2.4, 1.0]), documents,
-                     row_shares=[1.25, 1.0]),
+        rrb.Vertical(top_right, documents, row_shares=[1.25, 1.0]),
         column_shares=[1.25, 1.0],
     )
     return rrb.Blueprint(layout, rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
