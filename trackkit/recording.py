@@ -11,13 +11,16 @@ Timeline
 --------
 One duration timeline, :data:`TIMELINE` (``"time"``): seconds relative to the release. Each
 camera is aligned by its *own* release time (cameras are not synchronised): a frame at video
-time ``pts`` sits at ``pts - camera.release_time``. The simulation and the measured path are
-already in seconds since release.
+time ``pts`` sits at ``pts - camera.release_time`` (the release frame itself at 0). The
+simulation and the measured path are already in seconds since release. The viewer opens a
+recording at its timeline's first time point (rerun's blueprint cannot set the time cursor), so
+the timeline starts where every review copy has a frame (:func:`_timeline_start`,
+``RecordingOutput.start``) and nothing is logged before it.
 
 Video
 -----
 Each camera's footage is logged as an AV1 review copy made by
-:func:`trackkit.video.transcode_review_copy` (SVT-AV1, downscaled, only the stretch around
+:func:`trackkit.video.transcode_review_copy` (SVT-AV1, downscaled, only -0.1..+0.25 s around
 the release for the near cameras and the whole flight for the drone), because the native viewer
 decodes AV1 by itself while H.264 needs an FFmpeg on the user's PATH. The 2D space of a camera
 entity is the review copy's pixel grid: overlays (given in source pixels) are scaled by the
