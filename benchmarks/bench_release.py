@@ -126,12 +126,20 @@ def _summary(rows: list[dict]) -> dict:
     return out
 
 
+#: Training sessions (4 throws each, seeds never benchmarked), as /tmp/bench_sessions/render.py
+#: renders them: right-handed backhand unless stated.
 TRAINING = [dict(seed=501), dict(seed=502), dict(seed=503, handedness="left", style="forehand"),
-            dict(seed=504, handedness="right", style="forehand")]
+            dict(seed=504, handedness="right", style="forehand"), dict(seed=505),
+            dict(seed=506, handedness="left", style="backhand"), dict(seed=507),
+            dict(seed=508, handedness="right", style="forehand")]
+#: Percentile of |error| / fitted sigma over the training throws that sets a coverage factor: the
+#: 95th, not the 90th, so that the 90 % coverage holds on throws the calibration never saw (a
+#: 90th percentile of ~30 ratios moves by ~20 % between samples).
+CALIBRATION_PERCENTILE = 95
 
 
 def _calibrate(cache: Path, count: int, render: bool) -> dict:
-    """Coverage factor per parameter from training renders (seeds 501..504, 4 throws each)."""
+    """Coverage factor per parameter from training renders (seeds 501..508, 4 throws each)."""
     from trackkit.release import COVERAGE_FACTORS
     rows = []
     for spec in TRAINING[: math.ceil(count / 4)]:
@@ -150,6 +158,9 @@ def _calibrate(cache: Path, count: int, render: bool) -> dict:
         z = np.abs(err[ok]) / sigma[ok]
         out[name] = {"measured": int(ok.sum()),
                      "factor_p90": round(float(np.percentile(z, 90)), 3) if ok.any() else None,
+                     f"factor_p{CALIBRATION_PERCENTILE}": (round(float(np.percentile(z, CALIBRATION_PERCENTILE)), 3)
+                                                           if ok.any() else None),
+                     "coverage_now": round(float(np.mean(z <= COVERAGE_FACTORS[name])), 3) if ok.any() else None,
                      "z": [round(float(v), 2) for v in np.sort(z)]}
     return out
 
@@ -162,9 +173,9 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=Path("/tmp/bench_sessions"))
     parser.add_argument("--no-render", action="store_true", help="use only sessions already rendered")
     parser.add_argument("--calibrate", type=int, default=0,
-                        help="instead: measure this many training throws (seeds 501.., never benchmarked) "
-                             "and print the coverage factor each parameter needs (90th percentile of "
-                             "|error| / fitted 1-sigma)")
+                        help="instead: measure this many training throws (seeds 501..508, never "
+                             "benchmarked) and print the coverage factor each parameter needs "
+                             "(CALIBRATION_PERCENTILE of |error| / fitted 1-sigma)")
     parser.add_argument("-v", "--verbose", action="store_true")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)

@@ -81,6 +81,30 @@ def test_silhouette_moments_match_the_projected_sampled_hull():
                 assert np.allclose(c, ref[0], rtol=0.01, atol=0.01 * np.trace(ref[0]))
 
 
+def test_silhouette_centroid_offsets_through_the_full_lens_model():
+    """Centroid of the disc's image minus the image of its centre: against the exact hull of a
+    dense outline; the linearised silhouette agrees far from the lens's bending (the back camera
+    6 m away) but not for the ground camera seeing the disc 1.5 m away, off axis."""
+    from scipy.spatial import ConvexHull
+
+    from trackkit.estimators.geometry import outline_offsets, silhouette_centroid_offsets
+    rig = _rig()
+    normal = normal_from_release(0.3, 0.05, 0.15, 0.1)
+    pos = np.array([[0.9, 0.5, 1.5], [1.4, 0.6, 1.7]])
+    dense = outline_offsets(0.211, 720) @ plane_basis(normal)
+    for role, cam in rig.items():
+        got = silhouette_centroid_offsets(cam, pos, normal, 0.211)
+        for p, g in zip(pos, got):
+            px = cam.project(p + dense) - cam.project(p[None])[0]
+            ref, _ = polygon_moments(px[ConvexHull(px).vertices][None])
+            assert np.allclose(g, ref[0], atol=0.02)
+        linear, _ = silhouette_moments(projection_jacobian(cam, pos), normal, 0.211)
+        if role == "back":
+            assert np.allclose(got, linear, atol=0.05)
+        if role == "ground":
+            assert np.max(np.abs(got - linear)) > 0.3
+
+
 def _synthetic_tracks(rig, p0, v0, a, taus, rng, noise=0.2):
     tracks = []
     for role, cam in rig.items():

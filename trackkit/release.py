@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 import simcore
 from trackkit.columns import MESSAGE, RELEASE_PARAMETERS, STATUS, THROW, uncertainty_column
 from trackkit.estimators.attitude import AttitudeData, fit_attitude, normal_rotations
-from trackkit.estimators.geometry import plane_basis, roll_nose_from_normal
+from trackkit.estimators.geometry import plane_basis, roll_nose_from_normal, silhouette_centroid_offsets
 from trackkit.estimators.motion import CameraTrackData, apparent_major, fit_motion
 from trackkit.estimators.spin import fit_spin, line_angles
 from trackkit.estimators.tracking import DiscObservations, measure_disc, search_flight
@@ -56,19 +56,21 @@ NEAR_ROLES = ("back", "side", "ground")
 #: Seconds of flight after the first clean detection used by the fits.
 FIT_WINDOW = 0.15
 #: Factor applied to each fitted 1-sigma uncertainty so that the reported uncertainty
-#: (``*_unc``) covers the true error in >= 90 % of throws: the 90th percentile of
-#: |error| / fitted sigma over training renders (``bench_release.py --calibrate``, seeds 501..,
-#: never benchmarked), never below the Gaussian 1.645. Calibrated on 16 training throws
-#: (train_501..504: right backhand, right backhand, left forehand, right forehand; 14 with spin),
-#: see docs/estimators.md.
+#: (``*_unc``) covers the true error in >= 90 % of throws: the 95th percentile (a margin over
+#: the 90th, so that the coverage holds on throws the calibration never saw) of |error| / fitted
+#: sigma over training renders (``bench_release.py --calibrate 32``: train_501..508, seeds never
+#: benchmarked, 4 throws each: right backhand 501, 502, 505, 507; left forehand 503; right
+#: forehand 504, 508; left backhand 506; 30 of 32 with spin), never below the Gaussian 1.645. The fitted
+#: sigmas are the fits' covariances scaled by their reduced chi-square; the factors above ~2.3
+#: (speed 4.2, roll 3.5) measure model errors the covariances do not carry. See docs/estimators.md.
 COVERAGE_FACTORS = {
-    "speed_mps": 2.33,
-    "pitch_deg": 3.43,
-    "nose_deg": 2.31,
-    "roll_deg": 2.36,
-    "yaw_deg": 1.645,
-    "spin_radps": 2.93,
-    "spin_frames_per_rev": 2.91,
+    "speed_mps": 4.18,
+    "pitch_deg": 2.33,
+    "nose_deg": 2.50,
+    "roll_deg": 3.48,
+    "yaw_deg": 1.98,
+    "spin_radps": 3.34,
+    "spin_frames_per_rev": 3.32,
 }
 
 
@@ -567,7 +569,8 @@ def _curved_motion(tracks, motion, values, attitude, spin_rate, spin_direction, 
     """The joint motion refitted with the flight model's curvature (``fit_motion(curvature=)``).
 
     The same cameras as ``motion`` (a camera used for the attitude only keeps its clock), their
-    detections after the first fit's release only. Returns
+    detections after the first fit's release only, centroids corrected for the silhouette's
+    predicted offset from the disc centre. Returns
     ``(motion, values, covariance)``, or None (logged) when the release cannot be simulated or
     the refit fails, is implausible or inconsistent (the first fit is then kept).
     """
@@ -584,13 +587,19 @@ def _curved_motion(tracks, motion, values, attitude, spin_rate, spin_direction, 
     if curvature is None:
         return None
     # only the flight: detections before the fitted release are the disc in the hand (the pull
-    # is no ballistic motion, and the hand may hide part of the disc)
+    # is no ballistic motion, and the hand may hide part of the disc). The silhouette's centroid
+    # is not the projected disc centre (the lens bends the image across the disc: 0.5-1 px on the
+    # ground camera's fisheye, drifting as the disc flies away): with the attitude known the
+    # predicted shift is taken off the measured centroids.
     used = []
     for tr in tracks:
         if tr.camera.name in motion.used:
             after = tr.pts > motion.tau[tr.camera.name]
-            used.append(dataclasses.replace(tr, pts=tr.pts[after], centre=tr.centre[after], sigma=tr.sigma[after],
-                                            major=tr.major[after]))
+            pos = motion.position(tr.pts[after] - motion.tau[tr.camera.name])
+            shift = silhouette_centroid_offsets(tr.camera, pos, attitude.normal, diameter)
+            shift = np.where(np.isfinite(shift), shift, 0.0)
+            used.append(dataclasses.replace(tr, pts=tr.pts[after], centre=tr.centre[after] - shift,
+                                            sigma=tr.sigma[after], major=tr.major[after]))
     fit = fit_motion(used, release_height=release_height, diameter=diameter, curvature=curvature)
     if not fit.ok:
         log.warning("curved-flight motion refit failed (%s): first fit kept", fit.message)

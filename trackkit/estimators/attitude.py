@@ -189,18 +189,23 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
     def residuals(x):
         return np.concatenate([detection_residuals(x, silhouettes(x[0], x[1]))[0].ravel(), priors(x)])
 
-    def jacobian(x):
-        # roll, nose by forward differences of the silhouettes (as scipy's 2-point scheme);
-        # the nuisances enter analytically
+    def jacobian(x, step=_FD_STEP, central=False):
+        # roll, nose by finite differences of the silhouettes; the nuisances analytically. The
+        # outline polygon's vertex jumps where the supporting ring of a direction changes (tiny
+        # steps in the moments): a step of 1e-4 rad keeps them out of the derivative (scipy's
+        # default 1.5e-8 turned one into a roll sigma of 0.001 deg on train_504/03)
         base = residuals(x)
         jac = np.zeros((base.size, x.size))
         for i in range(2):
-            h = _FD_STEP * (1.0 if x[i] >= 0 else -1.0) * max(1.0, abs(x[i]))
-            if not lower[i] <= x[i] + h <= upper[i]:
-                h = -h
+            h = step if x[i] + step <= upper[i] else -step
             xh = x.copy()
             xh[i] += h
-            jac[:, i] = (residuals(xh) - base) / (xh[i] - x[i])
+            if central:
+                xl = x.copy()
+                xl[i] -= h
+                jac[:, i] = (residuals(xh) - residuals(xl)) / (xh[i] - xl[i])
+            else:
+                jac[:, i] = (residuals(xh) - base) / (xh[i] - x[i])
         _, d_delta, d_expo = detection_residuals(x, silhouettes(x[0], x[1]))
         jac[rows, 2 + 2 * cam[:, None]] = d_delta
         jac[rows, 3 + 2 * cam[:, None]] = d_expo
@@ -266,8 +271,10 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
     r = sol.fun
     dof = max(r.size - sol.x.size, 1)
     chi2 = float(r @ r / dof)
-    jtj = sol.jac.T @ sol.jac
-    cov = np.linalg.pinv(jtj)[:2, :2] * max(chi2, 1.0)
+    # the covariance from central differences over a wider step (the fit's own Jacobian is
+    # local to its last step)
+    jac = jacobian(sol.x, _COVARIANCE_STEP, central=True)
+    cov = np.linalg.pinv(jac.T @ jac)[:2, :2] * max(chi2, 1.0)
     normal = normal_from_release(sol.x[0], sol.x[1], pitch, yaw)
     used = {d.camera.name: int(len(d.positions)) for d in data}
     blur = {d.camera.name: (float(sol.x[2 + 2 * k]), float(sol.x[3 + 2 * k])) for k, d in enumerate(data)}
@@ -282,8 +289,10 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
                        "" if ok else "attitude fit at its bounds", alternative)
 
 
-#: Relative forward-difference step of the (roll, nose) derivatives (scipy's 2-point default).
-_FD_STEP = float(np.finfo(float).eps) ** 0.5
+#: Forward-difference step of the (roll, nose) derivatives in the fit, rad.
+_FD_STEP = 1e-4
+#: Central-difference step of the (roll, nose) derivatives for the covariance, rad (0.06 deg).
+_COVARIANCE_STEP = 1e-3
 
 
 def _model_moments(axes, angle, delta, expo, velocity):

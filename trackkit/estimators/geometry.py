@@ -32,6 +32,7 @@ __all__ = [
     "outline_offsets",
     "projection_jacobian",
     "silhouette_moments",
+    "silhouette_centroid_offsets",
     "profile_rings",
     "moments_to_ellipse",
     "plane_basis",
@@ -181,6 +182,52 @@ def silhouette_moments(jacobians: NDArray[np.float64], normals: NDArray[np.float
     _silhouette_kernel(jac, normals, np.ascontiguousarray(rings[:, 0]), np.ascontiguousarray(rings[:, 1]),
                        dirs[0], dirs[1], offset, cov)
     return offset, cov
+
+
+
+def silhouette_centroid_offsets(camera, positions: NDArray[np.float64], normals: NDArray[np.float64],
+                                diameter: float, azimuths: int = 96) -> NDArray[np.float64]:
+    """Silhouette centroid minus the projected disc centre, through the full lens model.
+
+    The linearised projection (:func:`silhouette_moments`) gets the silhouette's shape right to
+    ~0.03 px but not its centroid where the lens bends the image across the disc: the ground
+    camera's fisheye sees the disc 40-65 deg off axis at 1-2 m, and there the centroid of the
+    disc's image lies 0.5-1 px from the image of its centre (0.1-0.2 px linearised), drifting as
+    the disc flies away. Motion fits on centroids need this offset.
+
+    Parameters
+    ----------
+    camera : calibration.Camera
+    positions : ndarray, shape (N, 3), field m
+        Disc centres.
+    normals : ndarray, shape (N, 3) or (3,)
+        Disc top normals (unit).
+    diameter : float
+        m.
+    azimuths : int
+        Directions around the axis at which the outline is sampled.
+
+    Returns
+    -------
+    ndarray, shape (N, 2), pixels (NaN where the outline does not project)
+    """
+    pos = np.asarray(positions, dtype=float).reshape(-1, 3)
+    normals = np.broadcast_to(np.asarray(normals, dtype=float), pos.shape)
+    offsets = outline_offsets(diameter, azimuths)  # (K, 3) disc frame
+    basis = plane_basis(normals)  # (N, 3, 3)
+    points = pos[:, None, :] + np.einsum("kj,nji->nki", offsets, basis)
+    px = camera.project(points.reshape(-1, 3)).reshape(pos.shape[0], -1, 2)
+    centre = camera.project(pos)
+    out = np.full((pos.shape[0], 2), np.nan)
+    for i in range(pos.shape[0]):
+        rel = px[i] - centre[i]
+        if not np.all(np.isfinite(rel)):
+            continue
+        hull = cv2.convexHull(rel.astype(np.float32), returnPoints=False).reshape(-1)
+        # the hull's vertices in float64, counter-clockwise or not: polygon_moments divides by
+        # the signed area
+        out[i] = polygon_moments(rel[hull][None])[0][0]
+    return out
 
 
 @numba.njit(cache=True, nogil=True)
