@@ -543,6 +543,8 @@ def test_release_marker_on_the_frame_nearest_the_release_when_the_given_frame_is
     times, _ = rec.column("/world/cameras/side/overlays/release", "Boxes2D:half_sizes")
     assert -0.5 / SMALL["near_fps"] - 1e-9 < times[0] <= 0.0
     _, labels = rec.column("/world/cameras/side/overlays/release/label", "Points2D:labels")
+    # the frame nearest the release time (the source's own index) gets the marker
+    assert labels[0][0].startswith(f"RELEASE frame {side.release_frame} @ ")
     assert f"given frame {side.release_frame + 3} is +" in labels[0][0]
     assert "the given release frame is +" in rec.text("/world/cameras/side/status")
 

@@ -19,7 +19,7 @@ import pytest
 from test_recording import Recording
 from trackkit import recording
 from trackkit.pipeline import ProcessSettings, process_session
-from trackkit.video import probe
+from trackkit.video import probe, read_timestamps
 
 
 @pytest.fixture(scope="module")
@@ -75,6 +75,10 @@ def test_drone_view_holds_the_tracked_pixels_and_the_release(processed):
     assert f"release: {release:.4f} s video time" in status
     times, _ = rec.column("/world/cameras/drone/overlays/release", "Boxes2D:half_sizes")
     assert -0.5 / 30.0 - 1e-9 < times[0] <= 0.0
+    # the pipeline gives no drone release frame: the label names the source frame nearest it
+    _, labels = rec.column("/world/cameras/drone/overlays/release/label", "Points2D:labels")
+    nearest = int(np.argmin(np.abs(read_timestamps(source) - release)))
+    assert labels[0][0].startswith(f"RELEASE frame {nearest} @ {release:.4f} s")
     video_times, _ = rec.column("/world/cameras/drone/video", "VideoFrameReference:timestamp")
     assert min(video_times) < 0.0 < max(video_times)
 

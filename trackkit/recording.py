@@ -332,6 +332,19 @@ def _release_frame_pts(camera: CameraReview, copy: _Copy) -> float | None:
     return nearest
 
 
+def _source_index(camera: CameraReview, pts: float) -> int | str:
+    """Index of the source frame at video time ``pts`` (from the source's timestamps), or "?"."""
+    try:
+        source = tkvideo.read_timestamps(camera.video, strict=False)
+    except (tkvideo.VideoError, OSError, ValueError) as exc:
+        log.debug("%s camera: frame index of %.4f s unknown: %s", camera.role, pts, exc)
+        return "?"
+    if not len(source):
+        return "?"
+    k = int(np.argmin(np.abs(source - pts)))
+    return k if abs(source[k] - pts) < 1e-6 else "?"
+
+
 def _given_release_pts(camera: CameraReview) -> float | None:
     """Video time of the producer's release frame (from the detections), or None."""
     at = np.flatnonzero(camera.frames == camera.release_frame) if camera.release_frame >= 0 else []
@@ -673,11 +686,11 @@ class _ThrowLogger:
         given = _given_release_pts(camera)
         if given is not None and abs(given - release_pts) > 1e-6:
             # the producer's release frame is not the one nearest its release time: say so
-            label = (f"RELEASE @ {camera.release_time:.4f} s (given frame {camera.release_frame} is "
-                     f"{(given - camera.release_time) * 1000:+.0f} ms off)")
+            label = (f"RELEASE frame {_source_index(camera, release_pts)} @ {camera.release_time:.4f} s "
+                     f"(given frame {camera.release_frame} is {(given - camera.release_time) * 1000:+.0f} ms off)")
         else:
-            frame_text = f"frame {camera.release_frame}" if camera.release_frame >= 0 else "frame ?"
-            label = f"RELEASE {frame_text} @ {camera.release_time:.4f} s"
+            index = camera.release_frame if given is not None else _source_index(camera, release_pts)
+            label = f"RELEASE frame {index} @ {camera.release_time:.4f} s"
         rec.set_time(TIMELINE, duration=t_release)
         rec.log(f"{over}/release", rr.Boxes2D(mins=[[2.0, 2.0]], sizes=[[w - 4.0, h - 4.0]],
                                               colors=[_COLORS["release"]], radii=rr.Radius.ui_points(3.0),
