@@ -304,6 +304,53 @@ def _direction_plausibility(start: NDArray, velocity: NDArray, fan_pixels: NDArr
     return 1.0 if cosine >= 0.7 else max(cosine, MIN_DIRECTION_WEIGHT)
 
 
+#: Longest time a flying disc's track counts for in the search's choice, s (it stays in a
+#: near camera's view for well under this).
+MAX_TRACK_SECONDS = 0.5
+#: Weight of a track that does not shrink like a disc flying away from a camera that looks
+#: along the flight (the run-up, the body, a static blob's jitter).
+NOT_RECEDING_WEIGHT = 0.3
+#: Fraction of the expected shrink rate of the apparent area a receding track must show.
+RECESSION_FRACTION = 0.2
+
+
+def _expected_recession(camera, release_height: float) -> float:
+    """Median d(ln apparent area)/dt, 1/s, of the fan's flights over their first 0.1 s.
+
+    Negative when the flights move away from the camera (area ~ 1 / distance^2).
+    """
+    p0, v = _release_fan(release_height)
+    rates = []
+    for t in (0.0, 0.05, 0.1):
+        ray = p0 + v * t - camera.center
+        r = np.linalg.norm(ray, axis=1)
+        rates.append(-2.0 * np.einsum("ij,ij->i", ray, v) / r ** 2)
+    return float(np.median(np.concatenate(rates)))
+
+
+def _recession_plausibility(track: list[tuple[int, int]], cands: list[NDArray], pts: NDArray, expected: float,
+                            longest: int) -> float:
+    """Weight in (0, 1] of a track from how fast its apparent area shrinks.
+
+    The rate is ln(median area of the last quarter / of the first quarter) over the time
+    between the quarters' middles, on the track's first ``longest`` detections (robust to the
+    area's frame-to-frame noise). 1 when it is at least :data:`RECESSION_FRACTION` of
+    ``expected`` (negative: receding) or the track is too short to tell; else
+    :data:`NOT_RECEDING_WEIGHT`.
+    """
+    track = track[:longest]
+    if len(track) < 8:
+        return 1.0
+    t = pts[[a for a, _ in track]]
+    area = np.maximum(np.array([cands[a][b, 2] for a, b in track]), 1.0)
+    k = len(track) // 4
+    dt = float(np.median(t[-k:]) - np.median(t[:k]))
+    if dt <= 0:
+        return 1.0
+    rate = math.log(float(np.median(area[-k:])) / float(np.median(area[:k]))) / dt
+    return 1.0 if rate <= RECESSION_FRACTION * expected else NOT_RECEDING_WEIGHT
+
+
 def _track_velocity(track: list[tuple[int, int]], cands: list[NDArray], pts: NDArray) -> NDArray:
     """Mean image velocity of a linked track (least squares), working px/s, shape (2,)."""
     t = pts[[a for a, _ in track]]
@@ -472,10 +519,14 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     fan_pixels, fan_velocity = _fan_image_motion(camera, release_height)
     slow, fast = _fan_speed_range(camera, release_height)
     frame_dt = float(np.median(np.diff(pts_arr)))
+    longest = max(8, int(round(MAX_TRACK_SECONDS / frame_dt)))
+    receding = math.nan
     if not slow * frame_dt >= MIN_SLOW_STEP * d_med:
         # a camera looking along the flight (behind the thrower) sees the disc's motion as a
-        # change of size, not of place: its image speed cannot tell the disc from a still blob
+        # change of size, not of place: its image speed cannot tell the disc from a still blob,
+        # but the disc's apparent area shrinks fast as it flies away
         slow = fast = math.nan
+        receding = _expected_recession(camera, release_height)
 
     def score(track):
         start = cands[track[0][0]][track[0][1], :2] * q + (x0, y0)
@@ -485,10 +536,18 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
         speed = float(np.linalg.norm(velocity))
         direction = (1.0 if math.isnan(slow) else
                      _direction_plausibility(start, velocity, fan_pixels, fan_velocity, 2.0 * d_med))
-        return (len(track) * (1.0 if dist < near else 0.3) * (1.0 if path_len > 3 else 0.2)
-                * _speed_plausibility(speed, slow, fast) * direction)
+        recession = (_recession_plausibility(track, cands, pts_arr, receding, longest) if receding < 0 else 1.0)
+        # beyond a flight's time in view, more detections are not more evidence (a long clip
+        # holds long tracks of the run-up or of a jittering still blob)
+        count = min(len(track), longest)
+        return (count * (1.0 if dist < near else 0.3) * (1.0 if path_len > 3 else 0.2)
+                * _speed_plausibility(speed, slow, fast) * direction * recession)
 
     best = max(tracks, key=score)
+    if log.isEnabledFor(logging.DEBUG):
+        for track in sorted(tracks, key=score, reverse=True)[:5]:
+            log.debug("%s: track frames %d-%d (%d detections): score %.1f", path, frames[track[0][0]],
+                      frames[track[-1][0]], len(track), score(track))
     idx = np.array([a for a, _ in best])
     cen = np.array([cands[a][b, :2] for a, b in best]) * q + (x0, y0) + (q - 1) / 2.0
     area = np.array([cands[a][b, 2] for a, b in best]) * q * q
@@ -641,8 +700,15 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after:
                                 np.full((n, 2, 2), np.nan), np.full(n, np.nan), np.zeros(n, bool),
                                 np.full(n, np.nan), scale, {}, status="too few frames around the release")
     pts = np.asarray(pts)
-    background = np.median(np.stack(samples), axis=0).astype(np.float32)
+    samples = np.stack(samples)
+    background = np.median(samples, axis=0).astype(np.float32)
     background_u8 = background.astype(np.uint8)
+    # the stretch's noise level, from the background frames' whole region (mostly scene): a
+    # window around the disc can be mostly hand and arm, which would inflate its own estimate
+    residual = np.abs(samples[:, ::2, ::2].astype(np.float32) - background[::2, ::2])
+    if residual.ndim == 4:
+        residual = residual.max(axis=3)
+    noise_ref = 1.48 * float(np.median(residual))
     pred_w = to_working(_predict(search, pts))
     found = np.zeros(n, bool)
     contact = np.zeros(n, bool)
@@ -664,7 +730,7 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after:
         diff = np.abs(img - gain * bg)
         if diff.ndim == 3:
             diff = diff.max(axis=2)
-        noise = 1.48 * float(np.median(diff[::2, ::2])) + 1.0
+        noise = min(1.48 * float(np.median(diff[::2, ::2])), max(gain, 0.1) * noise_ref) + 1.0
         thr = max(10.0, 4.0 * noise)
         mask = (diff > thr).astype(np.uint8)
         mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, k3)
