@@ -222,8 +222,12 @@ def test_detections_are_scaled_to_the_review_copy(throw):
     scale = info.width / probe(camera.video).width
     assert scale == pytest.approx(0.6)
     times, centres = rec.column("/world/cameras/side/overlays/detection/centre", "Points2D:positions")
-    # one row per detection frame from the timeline's start on, empty where not found
-    kept = camera.pts - camera.release_time >= out.start - 1e-9
+    # one row per detection frame from the timeline's start on (with the frame on screen at
+    # the start), empty where not found
+    video_times, _ = rec.column("/world/cameras/side/video", "VideoFrameReference:timestamp")
+    first_shown = camera.pts[camera.pts - camera.release_time < video_times[0] + 1e-9][-1]
+    kept = camera.pts >= first_shown - 1e-9
+    assert times[0] == pytest.approx(out.start)
     assert len(times) == int(kept.sum())
     found = camera.found[kept]
     centre = camera.centre[kept]
@@ -258,7 +262,8 @@ def test_detections_are_scaled_to_the_review_copy(throw):
     np.testing.assert_allclose(np.array(roll[0][0]), back.roll_line[0] * scale, atol=1e-3)
     ground = synthetic.review.camera("ground")
     times, plate = rec.column("/world/cameras/ground/overlays/plate_line", "LineStrips2D:strips")
-    kept = ground.pts - ground.release_time >= out.start - 1e-9
+    ground_times, _ = rec.column("/world/cameras/ground/video", "VideoFrameReference:timestamp")
+    kept = ground.pts >= ground.pts[ground.pts - ground.release_time < ground_times[0] + 1e-9][-1] - 1e-9
     angles = ground.plate_angle[kept]
     i = int(np.flatnonzero(np.isfinite(angles) & ground.found[kept])[0])
     segment = np.array(plate[i][0])

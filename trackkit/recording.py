@@ -559,6 +559,7 @@ class _ThrowLogger:
         frame_times = frame_times[first:].copy()
         nanos = nanos[first:]
         frame_times[0] = max(frame_times[0], self.start)
+        start_pts = float(copy.source_pts[first])       # the frame on screen at the start
         rec.send_columns(video, indexes=[_time_column(frame_times)],
                          columns=rr.VideoFrameReference.columns_nanos(nanos))
         # Past the end of the review copy the last frame stays on screen, marked as such (a
@@ -580,16 +581,20 @@ class _ThrowLogger:
             rec.log(f"{entity}/overlays/note",
                     rr.Points2D([[0.5 * w, 0.16 * h]], colors=[_COLORS["missing"]], radii=rr.Radius.ui_points(1.0),
                                 labels=[note], show_labels=True, draw_order=53.0), static=True)
-        self._overlays(camera, entity, scale, origin, copy, frame_times, release_pts)
+        self._overlays(camera, entity, scale, origin, copy, frame_times, release_pts, start_pts)
         self._status(camera, copy, "")
         return "video"
 
     def _overlays(self, camera: CameraReview, entity: str, scale: np.ndarray, origin: float,
-                  copy: _Copy, frame_times: np.ndarray, release_pts: float | None) -> None:
+                  copy: _Copy, frame_times: np.ndarray, release_pts: float | None,
+                  start_pts: float) -> None:
         rec = self.rec
         over = f"{entity}/overlays"
         t_all = _release_at_zero(camera.pts - origin, camera.pts, release_pts)
-        # per-frame overlays only from the timeline's start (the static track shows them all)
+        # per-frame overlays only from the timeline's start (the static track shows them all);
+        # those of the frame on screen at the start go with it to the start
+        at_start = (np.abs(camera.pts - start_pts) < 1e-6) & (t_all < self.start)
+        t_all[at_start] = self.start
         keep = t_all >= self.start - 1e-9
         t = t_all[keep]
         n = len(t)
