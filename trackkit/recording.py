@@ -634,8 +634,11 @@ class _ThrowLogger:
             scaled = lines * scale
             labels = {"velocity_line": "velocity", "roll_line": "roll", "plate_line": "plate"}[name]
             if len(scaled) == 1:
+                # the label is kept for hovering but not drawn: it would cover the disc at the
+                # release (the lines start there); the view's legend names the colours
                 rec.log(f"{over}/{name}", rr.LineStrips2D([scaled[0]], colors=[color], radii=rr.Radius.ui_points(1.5),
-                                                          labels=[labels], draw_order=40.0), static=True)
+                                                          labels=[labels], show_labels=False, draw_order=40.0),
+                        static=True)
             elif n:
                 scaled = scaled[keep]
                 ok = np.all(np.isfinite(scaled.reshape(len(scaled), -1)), axis=1)
@@ -674,7 +677,25 @@ class _ThrowLogger:
                     rr.Points2D(camera.control_points * scale, colors=[_COLORS["control"]], radii=rr.Radius.ui_points(4.0),
                                 labels=list(camera.control_point_labels) or None, draw_order=37.0),
                     static=True)
-        self._simulated_in_camera(camera, over, scale)
+        simulated = self._simulated_in_camera(camera, over, scale)
+        self._legend(camera, over, copy, n > 0, simulated)
+
+    def _legend(self, camera: CameraReview, over: str, copy: _Copy, detections: bool, simulated: bool) -> None:
+        """One static line at the bottom of the view naming the colours of what is drawn."""
+        items = [("green", "detected disc") if detections else None,
+                 ("yellow", "release") if math.isfinite(camera.release_time) else None,
+                 ("cyan", "velocity line") if camera.velocity_line is not None else None,
+                 ("magenta", "roll line") if camera.roll_line is not None else None,
+                 ("orange", "plate line") if camera.plate_line is not None or camera.plate_angle is not None else None,
+                 ("red", "tracked path") if camera.path_pixels is not None and len(camera.path_pixels) else None,
+                 ("white", "control points") if camera.control_points is not None and len(camera.control_points) else None,
+                 ("blue", "simulated") if simulated else None]
+        text = " · ".join(f"{color}: {what}" for color, what in (i for i in items if i is not None))
+        if text:
+            w, h = copy.size
+            self.rec.log(f"{over}/legend", rr.Points2D([[0.5 * w, 0.86 * h]], colors=[(200, 200, 200)],
+                                                       radii=rr.Radius.ui_points(1.0), labels=[text], show_labels=True,
+                                                       draw_order=52.0), static=True)
 
     def _release_marker(self, camera: CameraReview, over: str, scale: np.ndarray, copy: _Copy,
                         frame_times: np.ndarray, release_pts: float | None) -> None:
@@ -711,28 +732,30 @@ class _ThrowLogger:
                     rr.Points2D([camera.centre[at[0]] * scale], colors=[_COLORS["release"]], radii=rr.Radius.ui_points(3.0),
                                 draw_order=45.0), static=True)
 
-    def _simulated_in_camera(self, camera: CameraReview, over: str, scale: np.ndarray) -> None:
+    def _simulated_in_camera(self, camera: CameraReview, over: str, scale: np.ndarray) -> bool:
+        """Draw the simulated path and disc projected through the camera; True if drawn."""
         sim, cam = self.review.simulated, camera.camera
         if sim is None or cam is None:
-            return
+            return False
         try:
             pixels = np.asarray(cam.project(sim.position), dtype=float)
         except (ValueError, TypeError) as exc:
             log.warning("%s camera: could not project the simulated path: %s", camera.role, exc)
-            return
+            return False
         w, h = cam.size
         outside = (pixels[:, 0] < -0.5 * w) | (pixels[:, 0] > 1.5 * w) | (pixels[:, 1] < -0.5 * h) | (pixels[:, 1] > 1.5 * h)
         pixels[outside] = np.nan
         pixels = pixels * scale
         strips = _split_finite(pixels)
         if not strips:
-            return
+            return False
         self.rec.log(f"{over}/simulated", rr.LineStrips2D(strips, colors=[_COLORS["simulated"]], radii=rr.Radius.ui_points(1.0),
                                                           labels=None, draw_order=25.0), static=True)
         ok = np.all(np.isfinite(pixels), axis=1)
         self.rec.log(f"{over}/simulated_disc", rr.Points2D.from_fields(colors=[_COLORS["simulated"]], radii=rr.Radius.ui_points(3.0),
                                                                        draw_order=26.0), static=True)
         self._send_points(f"{over}/simulated_disc", sim.t, pixels, ok)
+        return True
 
     def _send_points(self, entity: str, t: np.ndarray, points: np.ndarray, ok: np.ndarray) -> None:
         """One point per time where ``ok``, none elsewhere (so it disappears)."""
