@@ -569,11 +569,12 @@ def test_a_throw_without_simulation_says_why_in_place_of_the_plots(throw, tmp_pa
 
 def test_each_view_names_the_colours_it_draws(throw):
     _, _, rec = throw
-    expected = {"side": "cyan: velocity line", "back": "magenta: roll line", "ground": "orange: plate line",
-                "drone": "red: tracked path"}
+    expected = {"side": "velocity cyan", "back": "roll magenta", "ground": "plate orange",
+                "drone": "tracked path red"}
     for role, item in expected.items():
         _, labels = rec.column(f"/world/cameras/{role}/overlays/legend", "Points2D:labels")
         legend = labels[0][0]
-        assert item in legend and "green: detected disc" in legend and "yellow: release" in legend, role
+        assert item in legend and "disc green" in legend and "release yellow" in legend, role
+        assert all(len(line.split(" · ")) <= 4 for line in legend.splitlines())
     _, shown = rec.column("/world/cameras/side/overlays/velocity_line", "LineStrips2D:show_labels")
     assert shown[0] == [False]

@@ -682,15 +682,17 @@ class _ThrowLogger:
 
     def _legend(self, camera: CameraReview, over: str, copy: _Copy, detections: bool, simulated: bool) -> None:
         """One static line at the bottom of the view naming the colours of what is drawn."""
-        items = [("green", "detected disc") if detections else None,
+        items = [("green", "disc") if detections else None,
                  ("yellow", "release") if math.isfinite(camera.release_time) else None,
-                 ("cyan", "velocity line") if camera.velocity_line is not None else None,
-                 ("magenta", "roll line") if camera.roll_line is not None else None,
-                 ("orange", "plate line") if camera.plate_line is not None or camera.plate_angle is not None else None,
+                 ("cyan", "velocity") if camera.velocity_line is not None else None,
+                 ("magenta", "roll") if camera.roll_line is not None else None,
+                 ("orange", "plate") if camera.plate_line is not None or camera.plate_angle is not None else None,
                  ("red", "tracked path") if camera.path_pixels is not None and len(camera.path_pixels) else None,
                  ("white", "control points") if camera.control_points is not None and len(camera.control_points) else None,
                  ("blue", "simulated") if simulated else None]
-        text = " · ".join(f"{color}: {what}" for color, what in (i for i in items if i is not None))
+        words = [f"{what} {color}" for color, what in (i for i in items if i is not None)]
+        # two short lines: a review view is a quarter of the window
+        text = "\n".join(" · ".join(words[k:k + 4]) for k in range(0, len(words), 4))
         if text:
             w, h = copy.size
             self.rec.log(f"{over}/legend", rr.Points2D([[0.5 * w, 0.86 * h]], colors=[(200, 200, 200)],
