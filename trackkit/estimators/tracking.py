@@ -390,7 +390,8 @@ MAX_CANDIDATES = 25
 MIN_ELLIPSE_FILL = 0.7
 
 
-def _frame_candidates(image: NDArray, background: NDArray, area_min: float, area_max: float) -> NDArray:
+def _frame_candidates(image: NDArray, background: NDArray, area_min: float, area_max: float,
+                      scaled: dict | None = None) -> NDArray:
     """Disc-like foreground blobs of one search frame.
 
     Parameters
@@ -401,6 +402,9 @@ def _frame_candidates(image: NDArray, background: NDArray, area_min: float, area
         Temporal median of the region.
     area_min, area_max : float
         Accepted blob areas, working pixels^2.
+    scaled : dict, optional
+        Cache of the background scaled to exposure gains (rounded to 0.001) and of its level,
+        shared by the frames of one search: most frames share a handful of gains.
 
     Returns
     -------
@@ -414,8 +418,16 @@ def _frame_candidates(image: NDArray, background: NDArray, area_min: float, area
     its own pixels (holes filled).
     """
     # exposure gain changes from frame to frame: compare with the background scaled to it
-    gain = float(np.median(image[::8, ::8])) / (float(np.median(background[::8, ::8])) + 1e-3)
-    diff = cv2.absdiff(image, cv2.convertScaleAbs(background, alpha=gain))
+    scaled = {} if scaled is None else scaled
+    if "level" not in scaled:
+        scaled["level"] = float(np.median(background[::8, ::8])) + 1e-3
+    gain = round(float(np.median(image[::8, ::8])) / scaled["level"], 3)
+    if gain not in scaled:
+        if len(scaled) > 64:  # exposure drifting through many gains: keep the memory bounded
+            scaled.clear()
+            scaled["level"] = float(np.median(background[::8, ::8])) + 1e-3
+        scaled[gain] = cv2.convertScaleAbs(background, alpha=gain)
+    diff = cv2.absdiff(image, scaled[gain])
     noise = 1.48 * float(np.median(diff[::8, ::8])) + 1.0
     _, mask = cv2.threshold(diff, max(10.0, 4.0 * noise), 1, cv2.THRESH_BINARY)
     mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _KERNEL3)
@@ -508,7 +520,8 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     background = np.median(sample, axis=0).astype(np.float32)
     area_max = 2.5 * math.pi / 4 * (float(fan_d.max()) / q) ** 2
     area_min = max(3.0, 0.02 * math.pi / 4 * (float(fan_d.min()) / q) ** 2)
-    cands = [_frame_candidates(img, background, area_min, area_max) for img in stack]
+    scaled: dict = {}
+    cands = [_frame_candidates(img, background, area_min, area_max, scaled) for img in stack]
     tracks = _link(cands, max_step=2.5 * float(fan_d.max()) / q + 60.0 / q)
     if not tracks:
         return _replace(empty, status="disc not found: no moving disc-sized blob in the release region",
