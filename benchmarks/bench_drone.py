@@ -70,7 +70,7 @@ def _errors(path, truth: pd.DataFrame, true_yaw: float, true_release: float) -> 
     }
 
 
-def bench_session(folder: Path) -> dict:
+def bench_session(folder: Path, work_width: int = 1280) -> dict:
     from calibration.files import load_cameras
     from calibration.session import load_calibration_config
     from simcore import ReleaseParameters, simulate
@@ -94,7 +94,7 @@ def bench_session(folder: Path) -> dict:
         true_release = tomllib.loads((throw.truth / "release_times.toml").read_text())["drone"]["release_time"]
         started = time.perf_counter()
         clip = track_drone_clip(video, gcps, camera=drone_camera, height=entry.height if entry else 100.0,
-                                release_height=throw.release_height, min_inliers=15)
+                                release_height=throw.release_height, min_inliers=15, work_width=work_width)
         clip_seconds = time.perf_counter() - started
         ground, path = clip.ground, clip.path
         if not ground.ok:
@@ -134,6 +134,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sessions", nargs="*", help="synthetic session folders")
     parser.add_argument("--render", type=int, default=0, help="render this many 1-throw sessions first")
+    parser.add_argument("--work-width", type=int, default=1280,
+                        help="px: drone frames wider than this are registered on a copy this wide")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     folders = [Path(s) for s in args.sessions]
@@ -149,7 +151,7 @@ def main(argv=None) -> int:
             folders.append(folder)
     throws = {}
     for folder in folders:
-        throws.update(bench_session(folder))
+        throws.update(bench_session(folder, args.work_width))
     summary = {}
     for mode in ("true_heights", "nominal_heights", "release_shape"):
         rows = [v[mode] for v in throws.values() if mode in v and "path_rms_m" in v[mode]]
@@ -167,7 +169,8 @@ def main(argv=None) -> int:
                 "yaw_coverage_1sigma": float(np.mean([abs(r["yaw_deg"]) <= r["yaw_unc_deg"] for r in rows])),
                 "yaw_coverage_2sigma": float(np.mean([abs(r["yaw_deg"]) <= 2 * r["yaw_unc_deg"] for r in rows])),
             }
-    print(json.dumps({"benchmark": "drone path", "targets": TARGETS, "summary": summary, "throws": throws},
+    print(json.dumps({"benchmark": "drone path", "work_width": args.work_width, "targets": TARGETS, "summary": summary,
+                      "throws": throws},
                      indent=1, default=lambda x: round(x, 4) if isinstance(x, float) else str(x)))
     return 0
 

@@ -59,6 +59,7 @@ __all__ = [
     "DronePath",
     "DroneTrackSettings",
     "HeightProfile",
+    "REGISTRATION_WORK_WIDTH",
     "detect_blobs",
     "residual_score",
     "ReviewCopyRequest",
@@ -67,6 +68,9 @@ __all__ = [
     "track_drone_clip",
     "track_drone_path",
 ]
+
+#: px: drone frames wider than this are registered on a copy this wide (the sample preset's width)
+REGISTRATION_WORK_WIDTH = 1280
 
 #: ``height`` argument: None (the release height throughout), metres, ``f(tau) -> z`` with tau
 #: the seconds since release, or ``(t, z)`` arrays of a simulated path.
@@ -335,51 +339,57 @@ def _score_and_luma(image: np.ndarray, background: np.ndarray, shadow_factor_min
                          float(shadow_offset_max))
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def _score_kernel(image, background, a_min, b_max):  # pragma: no cover - compiled
     """Per pixel: the shadow model ``a B + b`` (least squares of I on [B, 1], then the bounds,
     alternating once; ``B`` is the background + 1), the distance of I from it, and the BT.601
-    luma of ``I - background``."""
+    luma of ``I - background``. float32 arithmetic, as the colour levels need no more."""
     h, w = image.shape[0], image.shape[1]
     score = np.empty((h, w), np.float32)
     luma = np.empty((h, w), np.float32)
+    amin, bmax = np.float32(a_min), np.float32(b_max)
+    one, three, zero, tiny = np.float32(1.0), np.float32(3.0), np.float32(0.0), np.float32(1e-3)
+    wb, wg, wr = np.float32(0.114), np.float32(0.587), np.float32(0.299)
     for i in range(h):
         for j in range(w):
-            i0, i1, i2 = float(image[i, j, 0]), float(image[i, j, 1]), float(image[i, j, 2])
-            r0, r1, r2 = float(background[i, j, 0]), float(background[i, j, 1]), float(background[i, j, 2])
-            b0, b1, b2 = r0 + 1.0, r1 + 1.0, r2 + 1.0
+            i0, i1, i2 = np.float32(image[i, j, 0]), np.float32(image[i, j, 1]), np.float32(image[i, j, 2])
+            r0, r1, r2 = np.float32(background[i, j, 0]), np.float32(background[i, j, 1]), np.float32(background[i, j, 2])
+            b0, b1, b2 = r0 + one, r1 + one, r2 + one
             bb = b0 * b0 + b1 * b1 + b2 * b2
             bs = b0 + b1 + b2
             ib = i0 * b0 + i1 * b1 + i2 * b2
             isum = i0 + i1 + i2
-            det = max(bb * 3.0 - bs * bs, 1e-3)
-            a = min(max((3.0 * ib - bs * isum) / det, a_min), 1.0)
-            b = min(max((isum - a * bs) / 3.0, -b_max), 0.0)
-            a = min(max((ib - b * bs) / bb, a_min), 1.0)
-            b = min(max((isum - a * bs) / 3.0, -b_max), 0.0)
+            det = max(bb * three - bs * bs, tiny)
+            a = min(max((three * ib - bs * isum) / det, amin), one)
+            b = min(max((isum - a * bs) / three, -bmax), zero)
+            a = min(max((ib - b * bs) / bb, amin), one)
+            b = min(max((isum - a * bs) / three, -bmax), zero)
             d0, d1, d2 = i0 - a * b0 - b, i1 - a * b1 - b, i2 - a * b2 - b
             score[i, j] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            luma[i, j] = 0.114 * (i0 - r0) + 0.587 * (i1 - r1) + 0.299 * (i2 - r2)
+            luma[i, j] = wb * (i0 - r0) + wg * (i1 - r1) + wr * (i2 - r2)
     return score, luma
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def _yuv_box_kernel(y, u, v, x0, y0, x1, y1, full_range):  # pragma: no cover - compiled
     """BGR float32 (y1 - y0, x1 - x0, 3) of a box of a 4:2:0 picture: BT.601, each chroma sample
     used for its 2x2 luma block (as the decoder's own conversion does)."""
     out = np.empty((y1 - y0, x1 - x0, 3), np.float32)
     if full_range:
-        scale, offset, cb, cg1, cg2, cr = 1.0, 0.0, 1.772, 0.344136, 0.714136, 1.402
+        scale, offset = np.float32(1.0), np.float32(0.0)
+        cb, cg1, cg2, cr = np.float32(1.772), np.float32(0.344136), np.float32(0.714136), np.float32(1.402)
     else:
-        scale, offset, cb, cg1, cg2, cr = 255.0 / 219.0, 16.0, 2.017232, 0.391762, 0.812968, 1.596027
+        scale, offset = np.float32(255.0 / 219.0), np.float32(16.0)
+        cb, cg1, cg2, cr = np.float32(2.017232), np.float32(0.391762), np.float32(0.812968), np.float32(1.596027)
+    zero, top, half = np.float32(0.0), np.float32(255.0), np.float32(128.0)
     for i in range(y0, y1):
         for j in range(x0, x1):
-            luma = scale * (float(y[i, j]) - offset)
-            du = float(u[i >> 1, j >> 1]) - 128.0
-            dv = float(v[i >> 1, j >> 1]) - 128.0
-            out[i - y0, j - x0, 0] = min(max(luma + cb * du, 0.0), 255.0)
-            out[i - y0, j - x0, 1] = min(max(luma - cg1 * du - cg2 * dv, 0.0), 255.0)
-            out[i - y0, j - x0, 2] = min(max(luma + cr * dv, 0.0), 255.0)
+            luma = scale * (np.float32(y[i, j]) - offset)
+            du = np.float32(u[i >> 1, j >> 1]) - half
+            dv = np.float32(v[i >> 1, j >> 1]) - half
+            out[i - y0, j - x0, 0] = min(max(luma + cb * du, zero), top)
+            out[i - y0, j - x0, 1] = min(max(luma - cg1 * du - cg2 * dv, zero), top)
+            out[i - y0, j - x0, 2] = min(max(luma + cr * dv, zero), top)
     return out
 
 
@@ -1604,7 +1614,8 @@ def clip_ground_map(video: str | os.PathLike, gcps: Sequence[Any], *, camera: An
         hold the nearest registered homography and are not ``registered``).
     **registration_options
         ``min_inliers`` and the other options of :class:`calibration.drone.DroneFrameRegistrar`
-        (``features``, ``max_features``, ``work_width``, ``ransac_px``); ``detect`` and
+        (``features``, ``max_features``, ``work_width`` (default :data:`REGISTRATION_WORK_WIDTH`),
+        ``ransac_px``); ``detect`` and
         ``tolerance_px`` of :func:`calibration.drone.drone_ground_map`.
 
     Returns
@@ -1613,8 +1624,9 @@ def clip_ground_map(video: str | os.PathLike, gcps: Sequence[Any], *, camera: An
         With ``ground_map`` covering every frame of the clip (``status`` and ``reason`` as the
         calibration package reports them).
     """
+    options = {"work_width": REGISTRATION_WORK_WIDTH, **registration_options}
     return _drone_pass(video, gcps, camera=camera, height=height, start=start, stop=stop, stride=stride,
-                       options=registration_options).ground
+                       options=options).ground
 
 
 # ------------------------------------------------------------------------------------ single pass
@@ -1737,7 +1749,7 @@ def track_drone_clip(
     settings: DroneTrackSettings | None = None,
     stride: int = 3,
     min_inliers: int = 40,
-    work_width: int = 1920,
+    work_width: int = REGISTRATION_WORK_WIDTH,
     review_copy: ReviewCopyRequest | None = None,
     progress: bool | str = False,
 ) -> DroneClipResult:
@@ -1774,9 +1786,9 @@ def track_drone_clip(
         Register every n-th frame.
     min_inliers : int, default 40
         RANSAC inliers a registered frame needs (fewer: interpolated, and reported).
-    work_width : int, default 1920
-        px: frames wider than this are registered at this width (the registrar's own scaling;
-        the features of a 4K frame are found on a 1920 px copy by default).
+    work_width : int, default 1280
+        px: frames wider than this are registered at this width (the registrar's own scaling:
+        the features of a 4K frame are found on a 1280 px copy, the sample preset's resolution).
     review_copy : ReviewCopyRequest, optional
         Also encode a downscaled AV1 copy of the stretch around the flight from the decoded
         pictures (scaled straight from the decoder's yuv420p, no BGR round trip).

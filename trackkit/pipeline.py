@@ -42,7 +42,7 @@ import pandas as pd
 
 from trackkit.columns import (COMPARISON_COLUMNS, MEASURED_PATH_COLUMNS, MESSAGE, RELEASE_COLUMNS,
                               RELEASE_PARAMETERS, SIMULATED_PATH_COLUMNS, STATUS, THROW, uncertainty_column)
-from trackkit.drone_path import DronePath, DroneTrackSettings, release_from_track
+from trackkit.drone_path import REGISTRATION_WORK_WIDTH, DronePath, DroneTrackSettings, release_from_track
 from trackkit.io import atomic_write_text
 from trackkit.manifest import cache_key, hash_files, jsonable, toolkit_version, write_manifest
 from trackkit.session import Session, Throw, load_session, select_throws
@@ -98,7 +98,10 @@ class ProcessSettings:
         (:func:`trackkit.drone_path.clip_ground_map`).
     registration_work_width : int
         px: drone frames wider than this are registered on a copy of this width (the feature
-        matching's cost grows with the pixels; calibration's default 1920).
+        matching's cost grows with the pixels). 1280 px is the sample preset's own width, where
+        the benchmark throws meet the drone targets with margin; a 4K frame is registered at a
+        third of its width (full_201 throw 01: path RMS 0.040 -> 0.045 m, landing 0.031 ->
+        0.033 m against 1920 px, the drone pass 27 % faster; docs/process.md).
     progress : bool
         tqdm progress bars (per throw and camera).
     """
@@ -114,7 +117,7 @@ class ProcessSettings:
     drone: DroneTrackSettings = field(default_factory=DroneTrackSettings)
     registration_min_inliers: int = 15
     registration_stride: int = 3
-    registration_work_width: int = 1920
+    registration_work_width: int = REGISTRATION_WORK_WIDTH
     progress: bool = True
 
     def __post_init__(self) -> None:
