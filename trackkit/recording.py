@@ -695,7 +695,7 @@ class _ThrowLogger:
         text = "\n".join(" · ".join(words[k:k + 4]) for k in range(0, len(words), 4))
         if text:
             w, h = copy.size
-            self.rec.log(f"{over}/legend", rr.Points2D([[0.5 * w, 0.86 * h]], colors=[(200, 200, 200)],
+            self.rec.log(f"{over}/legend", rr.Points2D([[0.5 * w, 0.79 * h]], colors=[(200, 200, 200)],
                                                        radii=rr.Radius.ui_points(1.0), labels=[text], show_labels=True,
                                                        draw_order=52.0), static=True)
 
