@@ -199,6 +199,23 @@ def test_plane_picture_matches_the_decoders_bgr_in_the_box_it_converts(tmp_path,
     assert grey.shape == reference_grey.shape and np.abs(grey - reference_grey).mean() < 2.5
 
 
+def test_b_frames_known_from_the_decoded_pictures(tmp_path, clip):
+    # the tracker takes the picture type from the decoder as the frames pass: the same B-frames
+    # as frame_types() reads from the slice headers in a separate pass over the file
+    from trackkit.drone_path import _is_b_frame, _picture, frame_types
+    from trackkit.video import VideoWriter, read_frames
+
+    video = tmp_path / "types.mp4"
+    with VideoWriter(video, FPS, crf=23, gop=30) as writer:
+        for image in clip[0][:16]:
+            writer.write(image)
+    types = frame_types(video)
+    with read_frames(video, raw=True) as reader:
+        decoded = {f.index: (_is_b_frame(f.image), _picture(f.image).b_frame) for f in reader}
+    assert sorted(decoded) == sorted(types) and any(kind == "B" for kind in types.values())
+    assert all(decoded[k] == (kind == "B", kind == "B") for k, kind in types.items())
+
+
 def test_warped_patch_samples_only_a_box_of_the_reference(clip):
     # the reference is converted and sampled in a box around the warped region only: the patch
     # equals a warp of the whole picture, also where the region runs off the image

@@ -396,14 +396,15 @@ def _yuv_box_kernel(y, u, v, x0, y0, x1, y1, full_range):  # pragma: no cover - 
 class _ArrayPicture:
     """A frame given as a BGR array (``(images, pts)`` input, or a decoder format without planes)."""
 
-    __slots__ = ("image", "shape")
+    __slots__ = ("image", "shape", "b_frame")
 
-    def __init__(self, image: np.ndarray) -> None:
+    def __init__(self, image: np.ndarray, b_frame: bool = False) -> None:
         image = np.asarray(image)
         if image.ndim == 2:
             image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
         self.image = image
         self.shape = image.shape
+        self.b_frame = bool(b_frame)
 
     def bgr(self, box: tuple[int, int, int, int]) -> np.ndarray:
         """(y1 - y0, x1 - x0, 3) BGR of ``box = (x0, y0, x1, y1)`` (a view)."""
@@ -426,7 +427,7 @@ class _PlanePicture:
     into a full BGR array. The planes are views of the decoder's frame, which they keep alive.
     """
 
-    __slots__ = ("y", "u", "v", "shape", "full_range")
+    __slots__ = ("y", "u", "v", "shape", "full_range", "b_frame")
 
     def __init__(self, frame: Any) -> None:
         w, h = frame.width, frame.height
@@ -436,6 +437,7 @@ class _PlanePicture:
         self.v = _plane_array(planes[2], (h + 1) // 2, (w + 1) // 2)
         self.shape = (h, w, 3)
         self.full_range = frame.format.name == "yuvj420p" or int(getattr(frame, "color_range", 0) or 0) == 2
+        self.b_frame = _is_b_frame(frame)
 
     def bgr(self, box: tuple[int, int, int, int]) -> np.ndarray:
         """(y1 - y0, x1 - x0, 3) float32 BGR of ``box = (x0, y0, x1, y1)`` (inside the picture)."""
@@ -451,6 +453,18 @@ def _plane_array(plane: Any, rows: int, columns: int) -> np.ndarray:
     return np.frombuffer(plane, np.uint8, count=rows * plane.line_size).reshape(rows, plane.line_size)[:, :columns]
 
 
+_B_PICTURE = 3  # AV_PICTURE_TYPE_B, the decoder's picture type of a B-frame
+
+
+def _is_b_frame(frame: Any) -> bool:
+    """Whether a decoded ``av.VideoFrame`` is a B-frame (the type :func:`frame_types` reads from
+    the slice headers; the decoder reports it with the picture, no second pass over the file)."""
+    try:
+        return int(frame.pict_type) == _B_PICTURE
+    except (AttributeError, TypeError, ValueError):
+        return False
+
+
 def _picture(frame: Any) -> "_ArrayPicture | _PlanePicture":
     """The tracker's view of a decoded frame (``av.VideoFrame``) or of a BGR/grey array."""
     if isinstance(frame, (_ArrayPicture, _PlanePicture)):
@@ -459,7 +473,7 @@ def _picture(frame: Any) -> "_ArrayPicture | _PlanePicture":
         return _ArrayPicture(frame)
     if frame.format.name in ("yuv420p", "yuvj420p"):
         return _PlanePicture(frame)
-    return _ArrayPicture(frame.to_ndarray(format="bgr24"))
+    return _ArrayPicture(frame.to_ndarray(format="bgr24"), b_frame=_is_b_frame(frame))
 
 
 @dataclass(frozen=True)
@@ -584,7 +598,8 @@ def _exp_golomb(data: bytes, bit: int) -> tuple[int, int]:
 def frame_types(path: str | os.PathLike) -> dict[int, str]:
     """Picture type (``"I"``, ``"P"``, ``"B"``) of every frame of an H.264 video, by frame index.
 
-    Read from the slice headers of the packets (demuxing only, no decoding). A B-frame of a
+    Read from the slice headers of the packets (demuxing only, no decoding); the tracker takes
+    the same type from the decoded pictures (``av.VideoFrame.pict_type``) as they pass. A B-frame of a
     low-bitrate clip may show a 2-3 px disc where it is in a neighbouring reference frame (the
     encoder copies the block), so the tracker trusts B-frame detections less. Other codecs, or
     streams this parser does not understand, give an empty dict (every frame trusted alike).
@@ -852,9 +867,9 @@ def track_drone_path(
 
         bar = tqdm(total=total, desc=progress if isinstance(progress, str) else "drone", unit="frame",
                    leave=False, disable=None)
-    types = frame_types(video) if isinstance(video, (str, os.PathLike)) else {}
+    # B-frames are known from the decoded pictures themselves (``pict_type``) as they come
     tracker = _DiscTracker(ground_map, release_xy=release_xy, release_height=release_height, settings=settings,
-                           weak={k for k, kind in types.items() if kind == "B"}, label=label)
+                           weak=set(), label=label)
     try:
         for k, pts, image in source:
             if bar is not None:
@@ -928,6 +943,8 @@ class _DiscTracker:
             self.done = True
             return False
         image = _picture(image)
+        if image.b_frame:
+            self.weak.add(int(k))
         if self.size is None:
             self.size = (image.shape[1], image.shape[0])
         buffer = self.buffer
@@ -1870,9 +1887,8 @@ def _drone_pass(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any, h
     if tracking is not None:
         release_xy, release_height, settings = tracking
         growing = _GrowingGroundMap(count, ground0.ground_h, camera, height, size)
-        types = frame_types(video)
         tracker = _DiscTracker(growing, release_xy=release_xy, release_height=release_height, settings=settings,
-                               weak={k for k, kind in types.items() if kind == "B"}, label=label)
+                               weak=set(), label=label)
     pending: deque[tuple[int, float, Any]] = deque()
     highest_strided = 0  # the last strided frame whose registration has been attempted
 
