@@ -138,9 +138,26 @@ TRAINING = [dict(seed=501), dict(seed=502), dict(seed=503, handedness="left", st
 CALIBRATION_PERCENTILE = 95
 
 
+def _floor_and_factor(abs_err: np.ndarray, sigma: np.ndarray) -> tuple[float, float]:
+    """Model-error floor and coverage factor giving the narrowest median reported uncertainty.
+
+    For floors from 0 to the 95th percentile of |error| (41 steps) the factor is the
+    CALIBRATION_PERCENTILE of |error| / hypot(sigma, floor) (at least 1.645); the pair whose
+    ``factor * hypot(sigma, floor)`` has the smallest median wins.
+    """
+    best = None
+    for floor in np.linspace(0.0, float(np.percentile(abs_err, 95)), 41):
+        total = np.hypot(sigma, floor)
+        factor = max(float(np.percentile(abs_err / total, CALIBRATION_PERCENTILE)), 1.645)
+        score = float(np.median(factor * total))
+        if best is None or score < best[0] - 1e-12:
+            best = (score, floor, factor)
+    return round(best[1], 4), round(best[2], 3)
+
+
 def _calibrate(cache: Path, count: int, render: bool) -> dict:
     """Coverage factor per parameter from training renders (seeds 501..508, 4 throws each)."""
-    from trackkit.release import COVERAGE_FACTORS
+    from trackkit.release import COVERAGE_FACTORS, MODEL_ERROR_FLOORS
     rows = []
     for spec in TRAINING[: math.ceil(count / 4)]:
         spec = dict(spec)
@@ -152,15 +169,22 @@ def _calibrate(cache: Path, count: int, render: bool) -> dict:
     out = {"throws": len(rows)}
     for name in RELEASE_PARAMETERS:
         err = np.array([r[name] for r in rows], float)
-        # the fitted 1-sigma: the reported uncertainty without the current factor
-        sigma = np.array([r[uncertainty_column(name)] for r in rows], float) / COVERAGE_FACTORS[name]
+        # the fitted 1-sigma: the reported uncertainty without the current factor and floor
+        total = np.array([r[uncertainty_column(name)] for r in rows], float) / COVERAGE_FACTORS[name]
+        floor = MODEL_ERROR_FLOORS.get(name, 0.0)
+        if name == "spin_radps":
+            floor = 0.0  # errors in % here; no spin floor
+        sigma = np.sqrt(np.maximum(total ** 2 - floor ** 2, 0.0))
         ok = np.isfinite(err) & np.isfinite(sigma) & (sigma > 0)
         z = np.abs(err[ok]) / sigma[ok]
+        floor_fit = _floor_and_factor(np.abs(err[ok]), sigma[ok]) if ok.any() else (None, None)
         out[name] = {"measured": int(ok.sum()),
                      "factor_p90": round(float(np.percentile(z, 90)), 3) if ok.any() else None,
                      f"factor_p{CALIBRATION_PERCENTILE}": (round(float(np.percentile(z, CALIBRATION_PERCENTILE)), 3)
                                                            if ok.any() else None),
-                     "coverage_now": round(float(np.mean(z <= COVERAGE_FACTORS[name])), 3) if ok.any() else None,
+                     "coverage_now": (round(float(np.mean(np.abs(err[ok]) <= COVERAGE_FACTORS[name] * np.hypot(
+                         sigma[ok], floor))), 3) if ok.any() else None),
+                     "floor_and_factor": floor_fit,
                      "z": [round(float(v), 2) for v in np.sort(z)]}
     return out
 

@@ -44,10 +44,10 @@ from trackkit.estimators.geometry import plane_basis, roll_nose_from_normal, sil
 from trackkit.estimators.motion import CameraTrackData, apparent_major, fit_motion
 from trackkit.estimators.spin import fit_spin, line_angles
 from trackkit.estimators.tracking import DiscObservations, measure_disc, search_flight
-from trackkit.video import VideoError
+from trackkit.video import VideoError, read_timestamps
 
 __all__ = ["measure_release", "ReleaseMeasurement", "Measured", "CameraTrack", "NEAR_ROLES",
-           "COVERAGE_FACTORS", "FIT_WINDOW"]
+           "COVERAGE_FACTORS", "MODEL_ERROR_FLOORS", "FIT_WINDOW"]
 
 log = logging.getLogger(__name__)
 
@@ -60,18 +60,28 @@ FIT_WINDOW = 0.15
 #: the 90th, so that the coverage holds on throws the calibration never saw) of |error| / fitted
 #: sigma over training renders (``bench_release.py --calibrate 32``: train_501..508, seeds never
 #: benchmarked, 4 throws each: right backhand 501, 502, 505, 507; left forehand 503; right
-#: forehand 504, 508; left backhand 506; 30 of 32 with spin), never below the Gaussian 1.645. The fitted
-#: sigmas are the fits' covariances scaled by their reduced chi-square; the factors above ~2.3
-#: (speed 4.2, roll 3.5) measure model errors the covariances do not carry. See docs/estimators.md.
+#: forehand 504, 508; left backhand 506; 30 of 32 with spin), never below the Gaussian 1.645.
+#: The fitted sigmas are the fits' covariances scaled by their reduced chi-square, plus
+#: :data:`MODEL_ERROR_FLOORS` in quadrature (calibrated with the factor); a factor well above 2
+#: (roll 3.4, spin 3.1) measures model errors the covariance does not carry. See
+#: docs/estimators.md.
 COVERAGE_FACTORS = {
-    "speed_mps": 4.18,
-    "pitch_deg": 2.33,
-    "nose_deg": 2.50,
-    "roll_deg": 3.48,
-    "yaw_deg": 1.98,
-    "spin_radps": 3.34,
-    "spin_frames_per_rev": 3.32,
+    "speed_mps": 2.18,
+    "pitch_deg": 2.43,
+    "nose_deg": 1.66,
+    "roll_deg": 3.39,
+    "yaw_deg": 1.70,
+    "spin_radps": 3.09,
+    "spin_frames_per_rev": 3.07,
 }
+#: Model error (1-sigma, CSV units) added in quadrature to a fit's sigma before the coverage
+#: factor: the error the fits' covariances do not carry (on the training throws the
+#: multi-camera speed sigmas are 0.04-0.12 m/s against errors up to 0.38 m/s; nose carries the
+#: ground camera's silhouette bias). Chosen with the factor on the same training throws as the
+#: pair giving the narrowest median reported uncertainty at 95 % training coverage
+#: (``bench_release.py --calibrate``); none where a floor did not narrow it (roll) and none for
+#: the spin (its floor would be relative).
+MODEL_ERROR_FLOORS = {"speed_mps": 0.061, "pitch_deg": 0.033, "nose_deg": 0.772, "yaw_deg": 0.046}
 
 
 @dataclass(frozen=True)
@@ -224,7 +234,8 @@ def _missing(name: str, reason: str) -> Measured:
 def _measured(name: str, value: float, sigma: float, provenance: str) -> Measured:
     if not (math.isfinite(value) and math.isfinite(sigma)):
         return _missing(name, f"fit gave no finite value ({provenance})")
-    return Measured(name, float(value), float(sigma) * COVERAGE_FACTORS[name], provenance, "")
+    total = math.hypot(float(sigma), MODEL_ERROR_FLOORS.get(name, 0.0))
+    return Measured(name, float(value), total * COVERAGE_FACTORS[name], provenance, "")
 
 
 def _clean_window(obs: DiscObservations) -> NDArray[np.int64]:
@@ -835,7 +846,16 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
         tau = motion.tau.get(cameras[role].name, math.nan) if motion is not None and motion.ok else math.nan
         frame = -1
         if math.isfinite(tau):
-            frame = int(obs.frames[int(np.argmin(np.abs(obs.pts - tau)))])
+            # the frame nearest the release among all the video's frames (the release can lie
+            # before the first measured frame when the disc was hidden at first)
+            try:
+                every_pts = read_timestamps(paths[role], strict=False)
+            except VideoError:
+                every_pts = np.zeros(0)
+            if every_pts.size:
+                frame = int(np.argmin(np.abs(every_pts - tau)))
+            else:
+                frame = int(obs.frames[int(np.argmin(np.abs(obs.pts - tau)))])
         overlays = {}
         if motion is not None and motion.ok:
             t = obs.pts - tau
@@ -851,9 +871,9 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
                     basis = plane_basis(attitude.normal)
                     lines = np.full((obs.frames.size, 2, 2), np.nan)
                     index = {int(f): i for i, f in enumerate(obs.frames)}
-                    for f, ang, p in zip(plate[0], plate[1], pos[np.isin(obs.frames, plate[0])]):
-                        if math.isfinite(ang):
-                            d = 0.8 * diameter / 2 * (math.cos(ang) * basis[0] + math.sin(ang) * basis[1])
+                    for f, line_angle, p in zip(plate[0], plate[1], pos[np.isin(obs.frames, plate[0])]):
+                        if math.isfinite(line_angle):
+                            d = 0.8 * diameter / 2 * (math.cos(line_angle) * basis[0] + math.sin(line_angle) * basis[1])
                             lines[index[int(f)]] = cameras[role].project(np.stack([p - d, p + d]))
                     overlays["plate_line"] = lines
         clean = np.zeros(obs.found.size, bool)
