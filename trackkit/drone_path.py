@@ -412,6 +412,7 @@ class _ArrayPicture:
         return self.image[y0:y1, x0:x1]
 
     def grey(self) -> np.ndarray:
+        """(H, W) uint8 grey of the whole frame (for the registration)."""
         return cv2.cvtColor(self.image, cv2.COLOR_BGR2GRAY)
 
 
@@ -450,6 +451,7 @@ class _PlanePicture:
 
 
 def _plane_array(plane: Any, rows: int, columns: int) -> np.ndarray:
+    """(rows, columns) uint8 view of a decoded picture plane (its line padding cut off)."""
     return np.frombuffer(plane, np.uint8, count=rows * plane.line_size).reshape(rows, plane.line_size)[:, :columns]
 
 
