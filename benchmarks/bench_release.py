@@ -5,13 +5,14 @@ Renders synthetic sessions (cached under ``--cache``), measures every throw with
 throws and per parameter the median and 95th-percentile absolute error, the coverage of the
 reported uncertainty (fraction of throws with |error| <= unc), how many values were missing
 (with reasons); and the speed: wall time to measure a throw's near cameras against the time
-to just decode them (``read_frames`` to numpy, luma, every frame = the floor) and the ratio.
+to just decode them (PyAV, every frame, threaded, no pixel conversion: the floor, as in
+bench_process) and the ratio.
 
 Groups: ``sample`` (the sample preset, right-handed backhand), ``full`` (the real cameras'
 2704x1520 size), ``other`` (seeds, left-handed and forehand throws, other discs and colours
 the tests never use). Spin errors are relative (%).
 
-    .venv/bin/python benchmarks/bench_release.py [--sample 20] [--full 5] [--other 6]
+    .venv/bin/python benchmarks/bench_release.py [--sample 20] [--full 5] [--other 6] [--full-session PATH]
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import argparse
 import json
 import logging
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -31,7 +33,9 @@ import simcore
 from calibration.files import load_cameras
 from trackkit.columns import RELEASE_PARAMETERS, uncertainty_column
 from trackkit.release import NEAR_ROLES, measure_release
-from trackkit.video import read_frames
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_process import decode_seconds  # noqa: E402  (the one decode floor of the benchmarks)
 
 TARGETS = {"speed_mps": (0.2, 0.6), "pitch_deg": (0.7, 2.0), "nose_deg": (0.7, 2.0), "roll_deg": (1.5, 5.0),
            "yaw_deg": (0.7, 2.0), "spin_radps": (1.0, 2.0)}
@@ -50,13 +54,9 @@ def _session(cache: Path, name: str, render: bool = True, **kwargs) -> Path | No
 
 
 def _decode_seconds(throw_dir: Path) -> float:
-    start = time.perf_counter()
-    for role in NEAR_ROLES:
-        path = throw_dir / f"{role}.mp4"
-        if path.exists():
-            for _ in read_frames(path, gray=True):
-                pass
-    return time.perf_counter() - start
+    """The floor: PyAV decoding every frame of the near videos (threaded, no conversion)."""
+    return sum(decode_seconds(throw_dir / f"{role}.mp4")[0] for role in NEAR_ROLES
+               if (throw_dir / f"{role}.mp4").exists())
 
 
 def _measure_session(folder: Path, handedness: str, style: str, timing: bool) -> list[dict]:
@@ -192,7 +192,9 @@ def _calibrate(cache: Path, count: int, render: bool) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sample", type=int, default=20, help="throws of the sample preset")
-    parser.add_argument("--full", type=int, default=5, help="throws at 2704x1520")
+    parser.add_argument("--full", type=int, default=5, help="throws at 2704x1520 (one session, seed 201)")
+    parser.add_argument("--full-session", type=Path, default=None,
+                        help="an existing full-size synthetic session to measure instead of rendering one")
     parser.add_argument("--other", type=int, default=6, help="left-handed/forehand/other-disc throws")
     parser.add_argument("--cache", type=Path, default=Path("/tmp/bench_sessions"))
     parser.add_argument("--no-render", action="store_true", help="use only sessions already rendered")
@@ -219,10 +221,12 @@ def main() -> None:
             rows += _measure_session(folder, "right", "backhand", timing=True)
     groups["sample"] = rows
     rows = []
-    for k in range(args.full):
-        folder = _session(args.cache, f"full_{201 + k}", render, seed=201 + k, throws=1, preset="full")
+    if args.full:
+        # one session of `--full` throws (its 4K drone calibration footage is rendered once)
+        folder = args.full_session or _session(args.cache, "full_201", render, seed=201, throws=args.full,
+                                               preset="full")
         if folder is not None:
-            rows += _measure_session(folder, "right", "backhand", timing=True)
+            rows += _measure_session(folder, "right", "backhand", timing=True)[:args.full]
     groups["full"] = rows
     rows = []
     variants = [("left", "backhand", "cd1", "blue"), ("right", "forehand", "fd2", "pink"),

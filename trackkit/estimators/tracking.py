@@ -307,6 +307,9 @@ def _direction_plausibility(start: NDArray, velocity: NDArray, fan_pixels: NDArr
 #: Longest time a flying disc's track counts for in the search's choice, s (it stays in a
 #: near camera's view for well under this).
 MAX_TRACK_SECONDS = 0.5
+#: Weight of a track that ends nearer the projected release point than it starts (by half a
+#: disc): the disc carried to the release in the pull, not flying away from it.
+APPROACHING_WEIGHT = 0.3
 #: Weight of a track that does not shrink like a disc flying away from a camera that looks
 #: along the flight (the run-up, the body, a static blob's jitter).
 NOT_RECEDING_WEIGHT = 0.3
@@ -550,11 +553,15 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
         direction = (1.0 if math.isnan(slow) else
                      _direction_plausibility(start, velocity, fan_pixels, fan_velocity, 2.0 * d_med))
         recession = (_recession_plausibility(track, cands, pts_arr, receding, longest) if receding < 0 else 1.0)
+        # the flight leaves the release point; the hand brings the disc to it (the pull)
+        end = cands[track[-1][0]][track[-1][1], :2] * q + (x0, y0)
+        end_dist = np.linalg.norm(end - release_px) if np.all(np.isfinite(release_px)) else 0.0
+        leaving = 1.0 if end_dist >= dist - 0.5 * d_med else APPROACHING_WEIGHT
         # beyond a flight's time in view, more detections are not more evidence (a long clip
         # holds long tracks of the run-up or of a jittering still blob)
         count = min(len(track), longest)
         return (count * (1.0 if dist < near else 0.3) * (1.0 if path_len > 3 else 0.2)
-                * _speed_plausibility(speed, slow, fast) * direction * recession)
+                * _speed_plausibility(speed, slow, fast) * direction * recession * leaving)
 
     best = max(tracks, key=score)
     if log.isEnabledFor(logging.DEBUG):
