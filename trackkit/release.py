@@ -466,6 +466,33 @@ def _ambiguity_reasons(params: dict, alternative, used: dict) -> dict:
     return out
 
 
+def _fitted_release(values, spin_rate: float, attitude, height: float, spin_direction: int,
+                    purpose: str) -> simcore.ReleaseParameters | None:
+    """The release the fits describe, for the flight model; None (logged) if the model rejects it.
+
+    Parameters
+    ----------
+    values : ndarray, shape (3,)
+        Speed (m/s), pitch (rad), yaw (rad) of the motion fit.
+    spin_rate : float, rad/s
+    attitude : AttitudeFit
+        Its ``roll`` and ``nose``, rad.
+    height : float, m
+        Release height (at least 0.3 m is used).
+    spin_direction : int
+    purpose : str
+        What the release is for, named in the log message.
+    """
+    try:
+        return simcore.ReleaseParameters(
+            speed=float(values[0]), spin=float(spin_rate), pitch=float(values[1]), roll=attitude.roll,
+            nose=attitude.nose, yaw=float(values[2]), release_height=max(height, 0.3),
+            spin_direction=int(spin_direction))
+    except (TypeError, ValueError) as exc:
+        log.warning("%s skipped: release not valid for the model (%s)", purpose, exc)
+        return None
+
+
 def _precession_refit(data, times, attitude, values, spin_rate, spin_direction, release_position, diameter,
                       disc, wind, iterations: int = PRECESSION_ITERATIONS):
     """Refit the attitude with each detection's normal turned as the model predicts after release.
@@ -483,13 +510,8 @@ def _precession_refit(data, times, attitude, values, spin_rate, spin_direction, 
     height = float(release_position[2]) if np.all(np.isfinite(release_position)) else simcore.DEFAULT_RELEASE_HEIGHT
     current = attitude
     for _ in range(iterations):
-        try:
-            release = simcore.ReleaseParameters(
-                speed=float(values[0]), spin=float(spin_rate), pitch=float(values[1]), roll=current.roll,
-                nose=current.nose, yaw=float(values[2]), release_height=max(height, 0.3),
-                spin_direction=int(spin_direction))
-        except (TypeError, ValueError) as exc:
-            log.warning("precession correction skipped: release not valid for the model (%s)", exc)
+        release = _fitted_release(values, spin_rate, current, height, spin_direction, "precession correction")
+        if release is None:
             return current
         corrected = [dataclasses.replace(d, rotations=normal_rotations(disc, release, t, wind))
                      for d, t in zip(data, times)]
@@ -586,13 +608,8 @@ def _curved_motion(tracks, motion, values, attitude, spin_rate, spin_direction, 
     the refit fails, is implausible or inconsistent (the first fit is then kept).
     """
     height = float(motion.p0[2]) if np.all(np.isfinite(motion.p0)) else simcore.DEFAULT_RELEASE_HEIGHT
-    try:
-        release = simcore.ReleaseParameters(
-            speed=float(values[0]), spin=float(spin_rate), pitch=float(values[1]), roll=attitude.roll,
-            nose=attitude.nose, yaw=float(values[2]), release_height=max(height, 0.3),
-            spin_direction=int(spin_direction))
-    except (TypeError, ValueError) as exc:
-        log.warning("curved-flight motion refit skipped: release not valid for the model (%s)", exc)
+    release = _fitted_release(values, spin_rate, attitude, height, spin_direction, "curved-flight motion refit")
+    if release is None:
         return None
     curvature = _flight_curvature(disc, release, wind)
     if curvature is None:
