@@ -131,7 +131,9 @@ def _summary(rows: list[dict]) -> dict:
 TRAINING = [dict(seed=501), dict(seed=502), dict(seed=503, handedness="left", style="forehand"),
             dict(seed=504, handedness="right", style="forehand"), dict(seed=505),
             dict(seed=506, handedness="left", style="backhand"), dict(seed=507),
-            dict(seed=508, handedness="right", style="forehand")]
+            dict(seed=508, handedness="right", style="forehand"),
+            # at the real cameras' size: the fits are tighter there, the model errors are not
+            dict(seed=601, preset="full", throws=2)]
 #: Percentile of |error| / fitted sigma over the training throws that sets a coverage factor: the
 #: 95th, not the 90th, so that the 90 % coverage holds on throws the calibration never saw (a
 #: 90th percentile of ~30 ratios moves by ~20 % between samples).
@@ -156,13 +158,17 @@ def _floor_and_factor(abs_err: np.ndarray, sigma: np.ndarray) -> tuple[float, fl
 
 
 def _calibrate(cache: Path, count: int, render: bool) -> dict:
-    """Coverage factor per parameter from training renders (seeds 501..508, 4 throws each)."""
+    """Coverage factor per parameter from training renders (`TRAINING`: seeds 501..508, 4 sample
+    throws each, and seed 601, 2 throws at full size), the first ``count`` throws."""
     from trackkit.release import COVERAGE_FACTORS, MODEL_ERROR_FLOORS
     rows = []
-    for spec in TRAINING[: math.ceil(count / 4)]:
+    for spec in TRAINING:
+        if len(rows) >= count:
+            break
         spec = dict(spec)
         hand, style = spec.pop("handedness", "right"), spec.pop("style", "backhand")
-        folder = _session(cache, f"train_{spec['seed']}", render, throws=4, preset="sample",
+        preset, throws = spec.pop("preset", "sample"), spec.pop("throws", 4)
+        folder = _session(cache, f"train_{spec['seed']}", render, throws=throws, preset=preset,
                           handedness=hand, style=style, **spec)
         if folder is not None:
             rows += _measure_session(folder, hand, style, timing=False)
