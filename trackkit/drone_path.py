@@ -52,6 +52,8 @@ import pandas as pd
 from numba import njit
 from scipy.optimize import minimize_scalar
 
+from trackkit.video import frame_planes, full_range_luma
+
 logger = logging.getLogger(__name__)
 
 __all__ = [
@@ -416,10 +418,6 @@ class _ArrayPicture:
         return cv2.cvtColor(self.image, cv2.COLOR_BGR2GRAY)
 
 
-#: limited-range luma (16..235) -> full-range grey, as a BGR -> grey conversion of the picture gives
-_LUMA_TO_GREY = np.clip(np.round((np.arange(256) - 16.0) * 255.0 / 219.0), 0, 255).astype(np.uint8)
-
-
 class _PlanePicture:
     """A decoded 4:2:0 frame kept as its planes (no conversion of the whole picture).
 
@@ -431,13 +429,8 @@ class _PlanePicture:
     __slots__ = ("y", "u", "v", "shape", "full_range", "b_frame")
 
     def __init__(self, frame: Any) -> None:
-        w, h = frame.width, frame.height
-        planes = frame.planes
-        self.y = _plane_array(planes[0], h, w)
-        self.u = _plane_array(planes[1], (h + 1) // 2, (w + 1) // 2)
-        self.v = _plane_array(planes[2], (h + 1) // 2, (w + 1) // 2)
-        self.shape = (h, w, 3)
-        self.full_range = frame.format.name == "yuvj420p" or int(getattr(frame, "color_range", 0) or 0) == 2
+        self.y, self.u, self.v, self.full_range = frame_planes(frame)
+        self.shape = (frame.height, frame.width, 3)
         self.b_frame = _is_b_frame(frame)
 
     def bgr(self, box: tuple[int, int, int, int]) -> np.ndarray:
@@ -447,12 +440,7 @@ class _PlanePicture:
 
     def grey(self) -> np.ndarray:
         """(H, W) uint8 full-range grey (the luma plane; limited range expanded)."""
-        return self.y.copy() if self.full_range else cv2.LUT(self.y, _LUMA_TO_GREY)
-
-
-def _plane_array(plane: Any, rows: int, columns: int) -> np.ndarray:
-    """(rows, columns) uint8 view of a decoded picture plane (its line padding cut off)."""
-    return np.frombuffer(plane, np.uint8, count=rows * plane.line_size).reshape(rows, plane.line_size)[:, :columns]
+        return full_range_luma(self.y, self.full_range)
 
 
 _B_PICTURE = 3  # AV_PICTURE_TYPE_B, the decoder's picture type of a B-frame

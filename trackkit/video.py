@@ -93,6 +93,8 @@ __all__ = [
     "VideoWriter",
     "find_gaps",
     "frame_array",
+    "frame_planes",
+    "full_range_luma",
     "probe",
     "read_frames",
     "read_timestamps",
@@ -582,11 +584,40 @@ _PLANAR_420 = {"yuv420p": False, "yuvj420p": True}
 _LIMITED_TO_FULL = np.clip(np.round((np.arange(256) - 16) * 255 / 219), 0, 255).astype(np.uint8)
 
 
+def _full_range(frame) -> bool:
+    """Whether a planar 4:2:0 frame's luma is full range (JPEG) rather than limited (MPEG)."""
+    return _PLANAR_420[frame.format.name] or frame.color_range == 2
+
+
 def _plane(frame, k: int) -> np.ndarray:
     """Plane ``k`` of a decoded frame as a (height, width) view of the decoder's memory."""
     plane = frame.planes[k]
     rows = np.frombuffer(plane, np.uint8, count=plane.line_size * plane.height)
     return rows.reshape(plane.height, plane.line_size)[:, :plane.width]
+
+
+def frame_planes(frame: av.VideoFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """The Y, U, V planes of a yuv420p/yuvj420p frame as views, and whether it is full range.
+
+    Returns
+    -------
+    y : ndarray, shape (H, W), uint8
+    u, v : ndarray, shape (ceil(H / 2), ceil(W / 2)), uint8
+        Views of the decoder's memory (they keep the frame alive; copy what must outlive it).
+    full_range : bool
+        Luma 0-255 (JPEG range) rather than 16-235.
+    """
+    if frame.format.name not in _PLANAR_420:
+        raise ValueError(f"frame_planes needs a yuv420p/yuvj420p frame, got {frame.format.name}")
+    return _plane(frame, 0), _plane(frame, 1), _plane(frame, 2), _full_range(frame)
+
+
+def full_range_luma(luma: np.ndarray, full_range: bool) -> np.ndarray:
+    """A new full-range (0-255) copy of a luma plane or crop (``frame_planes``), uint8.
+
+    Limited-range luma is mapped with the table swscale uses for yuv420p -> gray8.
+    """
+    return np.ascontiguousarray(luma) if full_range else cv2.LUT(luma, _LIMITED_TO_FULL)
 
 
 def _convert_planar_420(frame, *, gray: bool, roi: tuple[int, int, int, int] | None) -> np.ndarray:
@@ -600,11 +631,10 @@ def _convert_planar_420(frame, *, gray: bool, roi: tuple[int, int, int, int] | N
     """
     width, height = frame.width, frame.height
     x0, y0, x1, y1 = roi if roi is not None else (0, 0, width, height)
-    full_range = _PLANAR_420[frame.format.name] or frame.color_range == 2
+    full_range = _full_range(frame)
     if gray:
-        luma = _plane(frame, 0)[y0:y1, x0:x1]
-        # cv2.LUT writes a new contiguous array: the decoder's buffer is not kept alive
-        return np.ascontiguousarray(luma) if full_range else cv2.LUT(luma, _LIMITED_TO_FULL)
+        # a new contiguous array: the decoder's buffer is not kept alive
+        return full_range_luma(_plane(frame, 0)[y0:y1, x0:x1], full_range)
     if full_range or width % 2 or height % 2:
         image = frame.to_ndarray(format="bgr24")
         return image[y0:y1, x0:x1].copy() if roi is not None else image
@@ -628,8 +658,7 @@ def _planar_luma_shrunk(frame, roi, shrink: int) -> np.ndarray:
     luma = _plane(frame, 0)[y0:y0 + h * shrink, x0:x0 + w * shrink]
     # an exact integer factor: OpenCV's block-averaging path (the general one is ~10x slower)
     small = cv2.resize(luma, (w, h), interpolation=cv2.INTER_AREA)
-    full_range = _PLANAR_420[frame.format.name] or frame.color_range == 2
-    return small if full_range else cv2.LUT(small, _LIMITED_TO_FULL)
+    return full_range_luma(small, _full_range(frame))
 
 
 def frame_array(frame: av.VideoFrame, *, gray: bool = False,

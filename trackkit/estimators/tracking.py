@@ -19,6 +19,7 @@ All pixel coordinates are full-resolution distorted pixels of the camera.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass, field
@@ -491,7 +492,7 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     fan_px, fan_d, _ = flight_fan(camera, release_height, diameter)
     empty = SearchResult(np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 2)), np.zeros(0), "", all_pts)
     if fan_px.shape[0] < 10:
-        return _replace(empty, status="the release region is not in this camera's view")
+        return dataclasses.replace(empty, status="the release region is not in this camera's view")
     d_med = float(np.median(fan_d))
     roi = _roi_from(fan_px, camera.size, margin=1.5 * float(fan_d.max()))
     q = max(1, int(d_med // 14))
@@ -513,7 +514,7 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
             pts.append(frame.pts)
     truncated = str(reader.error) if reader.truncated else ""
     if len(frames) < 8:
-        return _replace(empty, status=f"only {len(frames)} frames decoded", truncated=truncated)
+        return dataclasses.replace(empty, status=f"only {len(frames)} frames decoded", truncated=truncated)
     stack = stack[:len(frames)]
     kept = {}
     if q == 1:
@@ -527,7 +528,7 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     cands = [_frame_candidates(img, background, area_min, area_max, scaled) for img in stack]
     tracks = _link(cands, max_step=2.5 * float(fan_d.max()) / q + 60.0 / q)
     if not tracks:
-        return _replace(empty, status="disc not found: no moving disc-sized blob in the release region",
+        return dataclasses.replace(empty, status="disc not found: no moving disc-sized blob in the release region",
                         truncated=truncated)
     release_px = camera.project(np.array([[0.0, 0.0, release_height]]))[0]
     near = 1.2 * float(np.max(fan_d)) * 4  # ~1 m around the release point
@@ -572,11 +573,6 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     cen = np.array([cands[a][b, :2] for a, b in best]) * q + (x0, y0) + (q - 1) / 2.0
     area = np.array([cands[a][b, 2] for a, b in best]) * q * q
     return SearchResult(np.asarray(frames)[idx], np.asarray(pts)[idx], cen, area, "ok", all_pts, truncated, kept)
-
-
-def _replace(result, **changes):
-    import dataclasses
-    return dataclasses.replace(result, **changes)
 
 
 # ------------------------------------------------------------------------------ measure pass
@@ -673,7 +669,7 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after:
     def to_working(points):
         return (np.asarray(points, float) - (x0, y0) + 0.5) * scale - 0.5
 
-    frames, pts, patches, windows = [], [], [], []
+    frames, pts, patches, windows, centres_w = [], [], [], [], []
     samples: list[NDArray] = []
     if reuse:
         # the search decoded this region of every frame already (luma): no second decode
@@ -683,8 +679,9 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after:
         pts = [float(t) for t in kept["pts"][sel]]
         take = np.linspace(0, len(sel) - 1, min(len(sel), MEASURE_BACKGROUND_FRAMES)).astype(int) if len(sel) else []
         samples = [region[i] for i in take]
-        for i, t in enumerate(pts):
-            win = _local_window(to_working(_predict(search, np.array([t]))[0]), half, (sw, sh))
+        centres_w = list(to_working(_predict(search, np.asarray(pts))))
+        for i, centre_w in enumerate(centres_w):
+            win = _local_window(centre_w, half, (sw, sh))
             windows.append(win)
             patches.append(None if win is None else region[i, win[1]:win[3], win[0]:win[2]])
     else:
@@ -694,7 +691,8 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after:
         with reader:
             for frame in reader:
                 position = len(frames)
-                win = _local_window(to_working(_predict(search, np.array([frame.pts]))[0]), half, (sw, sh))
+                centre_w = to_working(_predict(search, np.array([frame.pts]))[0])
+                win = _local_window(centre_w, half, (sw, sh))
                 if position in take:
                     # a background frame: the whole region, colour converted only there
                     whole = frame_array(frame.image, roi=(x0, y0, x1, y1))
@@ -712,6 +710,7 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after:
                 frames.append(frame.index)
                 pts.append(frame.pts)
                 windows.append(win)
+                centres_w.append(centre_w)
                 patches.append(patch)
     n = len(frames)
     nan2 = np.full((n, 2), np.nan)
@@ -729,7 +728,7 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after:
     if residual.ndim == 4:
         residual = residual.max(axis=3)
     noise_ref = 1.48 * float(np.median(residual))
-    pred_w = to_working(_predict(search, pts))
+    pred_w = np.asarray(centres_w, float).reshape(-1, 2)
     found = np.zeros(n, bool)
     contact = np.zeros(n, bool)
     centre = np.full((n, 2), np.nan)
