@@ -185,6 +185,24 @@ def test_attitude_fit_from_predicted_silhouettes():
     assert abs(math.degrees(fit.nose - nose)) < 1.0
 
 
+def _silhouette_data(cameras, roll, nose, pitch, yaw, rng, speed=24.0, noise=0.003):
+    """Predicted silhouettes of a disc flying from (0, 0, 1.5) m, per camera, with relative noise."""
+    from trackkit.estimators.attitude import AttitudeData
+    from trackkit.estimators.geometry import normal_from_release, projection_jacobian, silhouette_moments
+    normal = normal_from_release(roll, nose, pitch, yaw)
+    v = speed * np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
+    data = []
+    for cam in cameras:
+        t = np.arange(3, 30) / 240.0
+        pos = np.array([0, 0, 1.5]) + v * t[:, None]
+        px = cam.project(pos)
+        ok = np.all(np.isfinite(px), axis=1) & cam.in_image(px, margin=20)
+        _, cov = silhouette_moments(projection_jacobian(cam, pos[ok]), normal, 0.211)
+        cov = cov * (1 + rng.normal(0, noise, (ok.sum(), 1, 1)))
+        data.append(AttitudeData(cam, pos[ok], np.zeros((ok.sum(), 2)), cov))
+    return data
+
+
 def test_attitude_fit_leaves_out_silhouettes_the_solution_cannot_explain():
     """A disc half hidden by the hand in a few frames (the tracker not flagging the contact)
     gives blobs far from any disc silhouette: the robust fit leaves them out and recovers the
@@ -192,25 +210,15 @@ def test_attitude_fit_leaves_out_silhouettes_the_solution_cannot_explain():
     rng = np.random.default_rng(5)
     rig = _rig()
     roll, nose, pitch, yaw = np.radians([-6.0, 2.0, 6.0, 8.0])
-    normal = normal_from_release(roll, nose, pitch, yaw)
-    v = 22 * np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
-    data = []
-    for role, cam in rig.items():
-        t = np.arange(3, 30) / 240.0
-        pos = np.array([0, 0, 1.5]) + v * t[:, None]
-        px = cam.project(pos)
-        ok = np.all(np.isfinite(px), axis=1) & cam.in_image(px, margin=20)
-        _, cov = silhouette_moments(projection_jacobian(cam, pos[ok]), normal, 0.211)
-        cov = cov * (1 + rng.normal(0, 0.005, (ok.sum(), 1, 1)))
-        if role == "back":
-            # the first five: the disc partly hidden and merged with the hand, as on the renders
-            # (measured 11.6 x 4.2 px semi-axes where the disc alone is 8.1 x 1.0)
-            axes, angle = moments_to_ellipse(cov[:5])
-            c, s_ = np.cos(angle + 0.3), np.sin(angle + 0.3)
-            rot = np.stack([np.stack([c, -s_], -1), np.stack([s_, c], -1)], -2)
-            lam = np.stack([(1.4 * axes[:, 0]) ** 2 / 4, (axes[:, 1] + 3.0) ** 2 / 4], -1)
-            cov[:5] = np.einsum("nij,nj,nkj->nik", rot, lam, rot)
-        data.append(AttitudeData(cam, pos[ok], np.zeros((ok.sum(), 2)), cov))
+    data = _silhouette_data(list(rig.values()), roll, nose, pitch, yaw, rng, speed=22.0, noise=0.005)
+    back = data[list(rig).index("back")]
+    # the first five: the disc partly hidden and merged with the hand, as on the renders
+    # (measured 11.6 x 4.2 px semi-axes where the disc alone is 8.1 x 1.0)
+    axes, angle = moments_to_ellipse(back.covariance[:5])
+    c, s_ = np.cos(angle + 0.3), np.sin(angle + 0.3)
+    rot = np.stack([np.stack([c, -s_], -1), np.stack([s_, c], -1)], -2)
+    lam = np.stack([(1.4 * axes[:, 0]) ** 2 / 4, (axes[:, 1] + 3.0) ** 2 / 4], -1)
+    back.covariance[:5] = np.einsum("nij,nj,nkj->nik", rot, lam, rot)
     starts = ((roll + 0.05, nose - 0.05),)
     naive = fit_attitude(data, pitch, yaw, starts=starts, robust=False)
     fit = fit_attitude(data, pitch, yaw, starts=starts)

@@ -100,7 +100,7 @@ def test_tracker_session_end_to_end(tracker_session, tmp_path):
     assert (out / "summary.png").stat().st_size > 10_000
     manifest = json.loads((out / "manifest.json").read_text())
     entry = manifest["throws"][0]
-    assert entry["inputs"] == {"throws/01/tracker.txt": pytest.approx(entry["inputs"]["throws/01/tracker.txt"])}
+    assert set(entry["inputs"]) == {"throws/01/tracker.txt"}
     assert len(entry["inputs"]["throws/01/tracker.txt"]) == 64 and manifest["versions"]["trackkit"]
     assert "yaw_deg" in entry["provenance"] and "Tracker" in entry["provenance"]["yaw_deg"]
     assert not list(out.rglob("*.tmp")) and not [p for p in out.rglob("*") if ".tmp" in p.name]
@@ -114,9 +114,9 @@ def test_results_are_reused_only_for_unchanged_inputs(tracker_session, tmp_path)
     assert not any(t.cached for t in first.throws)
     again = process_session(session, out, settings=settings)
     assert all(t.cached for t in again.throws)
-    pd.testing.assert_frame_equal(pd.read_csv(out / "comparison.csv"),
-                                  pd.DataFrame([t.comparison_row for t in first.throws]).pipe(
-                                      lambda f: pd.read_csv(out / "comparison.csv")))
+    # the reused results are the first run's
+    pd.testing.assert_frame_equal(pd.DataFrame([t.comparison_row for t in again.throws]),
+                                  pd.DataFrame([t.comparison_row for t in first.throws]))
     # a changed input file (same folder, same name) changes the key of that throw only
     tracker = session / "throws" / "02" / "tracker.txt"
     tracker.write_text(tracker.read_text().replace("mass_A", "mass_B"))

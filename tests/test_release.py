@@ -20,7 +20,7 @@ from trackkit.estimators.motion import GRAVITY, CameraTrackData
 from trackkit.release import (MAX_NORMALIZED_RMS, PLAUSIBLE, _gated_motion, _implausible_motion,
                               measure_release)
 
-from test_estimators import _rig, _synthetic_tracks
+from test_estimators import _rig, _silhouette_data, _synthetic_tracks
 
 SESSION = Path(__file__).resolve().parents[1] / "sample_videos" / "session01"
 THROW = SESSION / "throws" / "02"
@@ -195,25 +195,8 @@ def test_overlays_for_the_review(broken_throws):
     side = m.cameras["side"]
     assert np.asarray(side.overlays["velocity_line"]).shape == (2, 2)
     back = m.cameras["back"]
-    if back.status == "ok" and m.parameters["roll_deg"].ok:
-        assert np.asarray(back.overlays["roll_line"]).shape == (2, 2)
-
-
-def _silhouette_data(cameras, roll, nose, pitch, yaw, rng):
-    from trackkit.estimators.attitude import AttitudeData
-    from trackkit.estimators.geometry import normal_from_release, projection_jacobian, silhouette_moments
-    normal = normal_from_release(roll, nose, pitch, yaw)
-    v = 24 * np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
-    data = []
-    for cam in cameras:
-        t = np.arange(3, 30) / 240.0
-        pos = np.array([0, 0, 1.5]) + v * t[:, None]
-        px = cam.project(pos)
-        ok = np.all(np.isfinite(px), axis=1) & cam.in_image(px, margin=20)
-        _, cov = silhouette_moments(projection_jacobian(cam, pos[ok]), normal, 0.211)
-        cov = cov * (1 + rng.normal(0, 0.003, (ok.sum(), 1, 1)))
-        data.append(AttitudeData(cam, pos[ok], np.zeros((ok.sum(), 2)), cov))
-    return data
+    assert back.status == "ok" and m.parameters["roll_deg"].ok, (back.status, m.parameters["roll_deg"].reason)
+    assert np.asarray(back.overlays["roll_line"]).shape == (2, 2)
 
 
 def test_an_unresolved_two_fold_attitude_ambiguity_leaves_the_value_missing():

@@ -194,7 +194,9 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
         # outline polygon's vertex jumps where the supporting ring of a direction changes (tiny
         # steps in the moments): a step of 1e-4 rad keeps them out of the derivative (scipy's
         # default 1.5e-8 turned one into a roll sigma of 0.001 deg on train_504/03)
-        base = residuals(x)
+        # one evaluation at x gives the base residuals and the nuisances' analytic derivatives
+        res0, d_delta, d_expo = detection_residuals(x, silhouettes(x[0], x[1]))
+        base = np.concatenate([res0.ravel(), priors(x)])
         jac = np.zeros((base.size, x.size))
         for i in range(2):
             h = step if x[i] + step <= upper[i] else -step
@@ -206,7 +208,6 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
                 jac[:, i] = (residuals(xh) - residuals(xl)) / (xh[i] - xl[i])
             else:
                 jac[:, i] = (residuals(xh) - base) / (xh[i] - x[i])
-        _, d_delta, d_expo = detection_residuals(x, silhouettes(x[0], x[1]))
         jac[rows, 2 + 2 * cam[:, None]] = d_delta
         jac[rows, 3 + 2 * cam[:, None]] = d_expo
         k = np.arange(n_cam)

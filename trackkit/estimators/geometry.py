@@ -88,7 +88,7 @@ def outline_offsets(diameter: float, azimuths: int = 48) -> NDArray[np.float64]:
     """
     key = (round(float(diameter), 6), int(azimuths))
     if key not in _HULL_CACHE:
-        hull = _profile_hull(diameter)
+        hull = profile_rings(diameter)
         phi = np.linspace(0.0, 2 * np.pi, azimuths, endpoint=False)
         # slightly enlarge r so the polygon (inscribed) keeps the circle's area moments
         r = hull[:, 0][None, :] * math.sqrt((2 * np.pi / azimuths) / math.sin(2 * np.pi / azimuths))

@@ -223,7 +223,6 @@ def fit_motion(tracks: list[CameraTrackData], *, release_height: float = 1.5,
         return np.concatenate(out)
 
     # stage 1: offsets held at their priors, robust loss, from the rough start
-    n_tau = len(tracks)
 
     def stage1(y):
         return residuals(np.concatenate([y, x0[9:]]), "none")
