@@ -97,22 +97,24 @@ def bench_session(folder: Path, work_width: int = 1280) -> dict:
                                 release_height=throw.release_height, min_inliers=15, work_width=work_width)
         clip_seconds = time.perf_counter() - started
         ground, path = clip.ground, clip.path
+        key = f"{folder.name}/{throw.id}"
+        disc = throw.load_disc()
         if not ground.ok:
-            results[throw.id] = {"status": "no ground map", "message": ground.reason}
+            results[key] = {"status": "no ground map", "message": ground.reason}
             continue
         if path is None or not path.ok:
-            results[f"{folder.name}/{throw.id}"] = {"status": "no path", "message": "" if path is None else path.message}
+            results[key] = {"status": "no path", "message": "" if path is None else path.message}
             continue
         true_heights = path.with_height(ground.ground_map, (truth["t"].to_numpy(), truth["z"].to_numpy()))
         nominal = path
         for _ in range(2):
-            heights = _nominal_heights(nominal, throw, session, throw.load_disc(), throw.wind)
+            heights = _nominal_heights(nominal, throw, session, disc, throw.wind)
             if heights is None:
                 break
             nominal = nominal.with_height(ground.ground_map, heights)
         shaped = true_heights
         try:
-            simulated = simulate(throw.load_disc(), ReleaseParameters.from_degrees(
+            simulated = simulate(disc, ReleaseParameters.from_degrees(
                 speed=release["speed_mps"], spin=release["spin_radps"], pitch=release["pitch_deg"],
                 roll=release["roll_deg"], nose=release["nose_deg"], yaw=math.degrees(true_heights.heading),
                 release_height=throw.release_height, spin_direction=int(release.get("spin_direction", 1)),
@@ -121,7 +123,7 @@ def bench_session(folder: Path, work_width: int = 1280) -> dict:
                                               shape=(simulated.t, simulated.position[:, :2], simulated.release.yaw))
         except ValueError as exc:
             logging.getLogger(__name__).warning("%s/%s: no release_shape mode: %s", folder.name, throw.id, exc)
-        results[f"{folder.name}/{throw.id}"] = {
+        results[key] = {
             "clip_s": clip_seconds, "frames_decoded": clip.frames_decoded,
             "true_heights": _errors(true_heights, truth, release["yaw_deg"], true_release),
             "nominal_heights": _errors(nominal, truth, release["yaw_deg"], true_release),

@@ -52,7 +52,8 @@ import pandas as pd
 from numba import njit
 from scipy.optimize import minimize_scalar
 
-from trackkit.video import frame_planes, full_range_luma
+# _even_size: the output size VideoWriter gives a copy at most max_width wide
+from trackkit.video import _even_size, frame_planes, full_range_luma
 
 logger = logging.getLogger(__name__)
 
@@ -1892,7 +1893,7 @@ def _drone_pass(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any, h
     origin = round(info.start_time / float(info.time_base)) * info.time_base
 
     def small(frame) -> Any:
-        out_w, out_h = _even_scaled(frame.width, frame.height, review_copy.max_width)
+        out_w, out_h = _even_size(frame.width, frame.height, review_copy.max_width)
         return frame.reformat(width=out_w, height=out_h, format="yuv420p", interpolation="AREA")
 
     def encode(pts: float, picture) -> None:
@@ -2014,11 +2015,3 @@ def _drone_pass(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any, h
             writer.abort()
     logger.info("%s: single pass decoded %d of %d frames", label, decoded, count)
     return DroneClipResult(ground, path, copy_path, decoded)
-
-
-def _even_scaled(width: int, height: int, max_width: int) -> tuple[int, int]:
-    """Output size of a copy at most ``max_width`` wide (as :class:`trackkit.video.VideoWriter`)."""
-    if width <= max_width:
-        return width, height
-    out_w = max(2, int(max_width) // 2 * 2)
-    return out_w, max(2, int(round(height * max_width / width / 2)) * 2)

@@ -28,6 +28,7 @@ from __future__ import annotations
 import concurrent.futures as futures
 import json
 import logging
+import functools
 import math
 import multiprocessing
 import os
@@ -547,6 +548,9 @@ def _nominal_heights(path: DronePath, throw: Throw, session: Session, disc, wind
         return None
     spin_direction = _spin_direction(session.handedness, session.style)
 
+    # brentq evaluates the bracket's ends again and the root is simulated once more: each
+    # launch angle is simulated once
+    @functools.lru_cache(maxsize=None)
     def flight(pitch):
         release = ReleaseParameters(speed=max(path.speed / math.cos(pitch), 1.0), spin=5.2 * max(path.speed, 1.0),
                                     pitch=pitch, roll=math.radians(5.0), nose=0.0, yaw=path.heading,
