@@ -10,9 +10,10 @@ Usage::
 Prints one JSON object: per throw the processing time (without recording), the decode time of
 its videos (PyAV, every frame, threaded, no pixel conversion) and their ratio, the extra time of
 the recording (``recording_extra_s``: the recording step itself; ``recording_overhead_s``: the
-throw's time with recording minus without, which also counts the review copies the pipeline
-encodes beside the drone pass), and the errors against the truth
-(``trackkit.pipeline.score_against_truth``).
+throw's time with recording minus without, which also counts the review copies: their pictures
+teed from the near cameras' search pass and the drone pass, encoded beside the other steps), and the errors against the truth
+(``trackkit.pipeline.score_against_truth``). With ``--repeat N`` both configurations run N times,
+alternating, and every time is the median over the runs (``process_s_runs`` lists them).
 """
 
 from __future__ import annotations
@@ -66,6 +67,9 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=11)
     parser.add_argument("--samples", type=int, default=500, help="Monte Carlo samples")
     parser.add_argument("--keep", help="keep the rendered session and outputs in this folder")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="run both configurations this many times, alternating; a throw's times are "
+                             "the medians (a shared machine's noise is larger than the recording's cost)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
 
@@ -89,29 +93,46 @@ def main(argv=None) -> int:
                     settings=ProcessSettings(monte_carlo_samples=0, recording=False, progress=False))
     calibration_seconds = time.perf_counter() - started
 
-    runs = {}
-    for label, recording in (("without_recording", False), ("with_recording", True)):
-        out = work / f"out_{label}"
-        shutil.rmtree(out, ignore_errors=True)
-        settings = ProcessSettings(monte_carlo_samples=args.samples, recording=recording, force=True, progress=False)
-        started = time.perf_counter()
-        result = process_session(session_dir, out, settings=settings)
-        runs[label] = (result, time.perf_counter() - started, out)
+    if args.repeat < 1:
+        parser.error(f"--repeat must be >= 1, got {args.repeat}")
+    runs: dict[str, list] = {"without_recording": [], "with_recording": []}
+    for _ in range(args.repeat):
+        for label, recording in (("without_recording", False), ("with_recording", True)):
+            out = work / f"out_{label}"
+            shutil.rmtree(out, ignore_errors=True)
+            settings = ProcessSettings(monte_carlo_samples=args.samples, recording=recording, force=True,
+                                       progress=False)
+            started = time.perf_counter()
+            result = process_session(session_dir, out, settings=settings)
+            runs[label].append((result, time.perf_counter() - started, out))
 
-    result, total, out = runs["without_recording"]
-    result_rec, total_rec, _ = runs["with_recording"]
+    def medians(label):
+        """Per throw: the median of each timing over the repeats (the last run's result)."""
+        last = runs[label][-1][0]
+        out = []
+        for k, throw in enumerate(last.throws):
+            keys = set().union(*(r.throws[k].timings for r, _, _ in runs[label]))
+            timings = {key: float(np.median([r.throws[k].timings.get(key, np.nan) for r, _, _ in runs[label]]))
+                       for key in keys if key != "pid"}
+            out.append((throw, timings, [r.throws[k].timings.get("total_s", np.nan) for r, _, _ in runs[label]]))
+        return out
+
+    plain, with_rec = medians("without_recording"), medians("with_recording")
+    total = float(np.median([t for _, t, _ in runs["without_recording"]]))
+    total_rec = float(np.median([t for _, t, _ in runs["with_recording"]]))
+    out = runs["without_recording"][-1][2]
     scores = score_against_truth(session_dir, out) if (session_dir / "truth.csv").is_file() else {}
     throws = {}
-    for throw, t_plain, t_rec in zip(session.throws, result.throws, result_rec.throws):
+    for throw, (t_plain, plain_timings, plain_all), (_, rec_timings, rec_all) in zip(session.throws, plain, with_rec):
         decode = {}
         frames = {}
         for role, video in sorted(throw.videos.items()):
             seconds, count = decode_seconds(video)
             decode[role], frames[role] = seconds, count
         decode_total = sum(decode.values())
-        process_time = t_plain.timings.get("total_s", float("nan"))
-        process_time_rec = t_rec.timings.get("total_s", float("nan"))
-        recording_time = t_rec.timings.get("recording_s", float("nan"))
+        process_time = plain_timings.get("total_s", float("nan"))
+        process_time_rec = rec_timings.get("total_s", float("nan"))
+        recording_time = rec_timings.get("recording_s", float("nan"))
         score = scores.get(throw.id, {})
         throws[throw.id] = {
             "status": t_plain.status,
@@ -123,8 +144,9 @@ def main(argv=None) -> int:
             "recording_overhead_s": process_time_rec - process_time,
             "recording_overhead_fraction": (process_time_rec - process_time) / process_time if process_time else None,
             "ratio_with_recording": process_time_rec / decode_total if decode_total else None,
-            "steps_s": {k: v for k, v in t_plain.timings.items() if k != "total_s" and k.endswith("_s")},
-            "steps_with_recording_s": {k: v for k, v in t_rec.timings.items() if k != "total_s" and k.endswith("_s")},
+            "process_s_runs": {"without_recording": plain_all, "with_recording": rec_all},
+            "steps_s": {k: v for k, v in plain_timings.items() if k != "total_s" and k.endswith("_s")},
+            "steps_with_recording_s": {k: v for k, v in rec_timings.items() if k != "total_s" and k.endswith("_s")},
             "decode_per_video_s": decode,
             "frames": frames,
             "errors": score,
@@ -137,9 +159,13 @@ def main(argv=None) -> int:
         "preset": args.preset if not args.session else "given",
         "render_s": render_seconds,
         "calibration_s": calibration_seconds,
+        "repeat": args.repeat,
         "session_s": {"without_recording": total, "with_recording": total_rec},
         "throws": throws,
         "mean_ratio": float(np.mean(ratios)) if ratios else None,
+        "median_recording_overhead_fraction": float(np.median(
+            [v["recording_overhead_fraction"] for v in throws.values() if v["recording_overhead_fraction"] is not None]))
+        if throws else None,
         "targets": {"ratio_max": 1.5, "recording_overhead_fraction_max": 0.2, **TARGETS},
     }
     print(json.dumps(_round(report), indent=1))

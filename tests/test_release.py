@@ -17,8 +17,10 @@ import pytest
 
 from calibration.files import load_cameras
 from trackkit.estimators.motion import GRAVITY, CameraTrackData
-from trackkit.release import (MAX_NORMALIZED_RMS, PLAUSIBLE, _gated_motion, _implausible_motion,
+from trackkit.recording import RecordingSettings
+from trackkit.release import (MAX_NORMALIZED_RMS, PLAUSIBLE, REVIEW_KEEP, _gated_motion, _implausible_motion,
                               measure_release)
+from trackkit.video import ReviewFrames, probe, read_frames
 
 from test_estimators import _rig, _silhouette_data, _synthetic_tracks
 
@@ -151,8 +153,11 @@ def broken_throws(tmp_path_factory):
     shutil.copy(THROW / "back.mp4", c / "back.mp4")
     _remux_with_backwards_timestamps(THROW / "ground.mp4", c / "ground.mp4")
     no_side = {k: v for k, v in cameras.items() if k != "side"}
+    # C is measured with review collectors teed into the search pass (the pipeline's way)
+    review = {role: ReviewFrames(c / f"{role}.mp4", max_width=240) for role in ("back", "side", "ground")}
     return {"a": measure_release(a, cameras), "b": measure_release(b, no_side),
-            "c": measure_release(c, cameras), "dirs": {"a": a, "b": b, "c": c}}
+            "c": measure_release(c, cameras, review=review), "c_review": review,
+            "dirs": {"a": a, "b": b, "c": c}}
 
 
 def test_missing_and_garbage_videos_name_the_file_and_spare_the_others(broken_throws):
@@ -197,6 +202,27 @@ def test_overlays_for_the_review(broken_throws):
     back = m.cameras["back"]
     assert back.status == "ok" and m.parameters["roll_deg"].ok, (back.status, m.parameters["roll_deg"].reason)
     assert np.asarray(back.overlays["roll_line"]).shape == (2, 2)
+
+
+def test_the_search_pass_tees_each_cameras_review_copy(broken_throws, tmp_path):
+    m, review = broken_throws["c"], broken_throws["c_review"]
+    c = broken_throws["dirs"]["c"]
+    window = RecordingSettings().near_window
+    for role in ("back", "side"):
+        track, frames = m.cameras[role], review[role]
+        assert track.status == "ok"
+        # trimmed to REVIEW_KEEP around the track, and still holding the copy's stretch
+        assert frames.pts[-1] - frames.pts[0] <= REVIEW_KEEP[1] - REVIEW_KEEP[0]
+        start, stop = track.release_time + window[0], track.release_time + window[1]
+        assert frames.covers(start, stop), (role, frames.pts[[0, -1]], start, stop)
+        info = frames.write(tmp_path / f"{role}.mp4", start=start, stop=stop)
+        source = probe(c / f"{role}.mp4")
+        copied = [info.start_time + f.pts for f in read_frames(tmp_path / f"{role}.mp4")]
+        expected = [source.start_time + f.pts for f in read_frames(c / f"{role}.mp4", start=start, stop=stop)]
+        assert info.codec == "av1" and info.width == 240 and len(copied) == len(expected) > 50
+        np.testing.assert_allclose(copied, expected, atol=1e-9)
+    # the ground video's timestamps go backwards: no track, so nothing is kept for a copy
+    assert m.cameras["ground"].status != "ok" and len(review["ground"]) == 0
 
 
 def test_an_unresolved_two_fold_attitude_ambiguity_leaves_the_value_missing():

@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 
 from trackkit.video import (
     Frame,
+    ReviewFrames,
     VideoError,
     VideoTimestampError,
     VideoTruncatedError,
@@ -455,6 +456,43 @@ def test_transcode_review_copy_keeps_source_timestamps(clips, tmp_path):
     assert big == [f.index for f in source]
     with pytest.raises(ValueError, match="overwrite its source"):
         transcode_review_copy(clips["vfr"], clips["vfr"])
+
+
+def test_review_frames_make_the_transcoded_copy_without_a_second_decode(clips, tmp_path):
+    src = clips["vfr"]
+    frames = ReviewFrames(src, max_width=160)
+    with read_frames(src, tap=frames) as reader:
+        decoded = [(f.index, f.pts) for f in reader]
+    assert len(frames) == len(decoded) and frames.size == (160, 90)
+    np.testing.assert_array_equal(frames.pts, [t for _, t in decoded])
+    teed = frames.write(tmp_path / "teed.mp4", start=0.02, stop=0.05)
+    transcoded = transcode_review_copy(src, tmp_path / "transcoded.mp4", max_width=160, start=0.02, stop=0.05)
+    assert (teed.codec, teed.width, teed.height) == (transcoded.codec, transcoded.width, transcoded.height)
+    teed_frames, transcoded_frames = list(read_frames(tmp_path / "teed.mp4")), list(read_frames(tmp_path / "transcoded.mp4"))
+    # the same source frames at the same media times, tick for tick
+    np.testing.assert_array_equal([teed.start_time + f.pts for f in teed_frames],
+                                  [transcoded.start_time + f.pts for f in transcoded_frames])
+    numbers = [barcode(cv2.resize(f.image, (W, H), interpolation=cv2.INTER_NEAREST)) for f in teed_frames]
+    source_index = [i for i, t in decoded if 0.02 - 1e-9 <= t < 0.05]
+    assert numbers == source_index and len(numbers) > 5
+
+
+def test_review_frames_keep_and_cover_a_stretch(clips, tmp_path):
+    frames = ReviewFrames(clips["cfr"], max_width=100)
+    with read_frames(clips["cfr"], start=0.5, stop=0.8, tap=frames) as reader:
+        for _ in reader:
+            pass
+    assert frames.covers(0.55, 0.75) and not frames.covers(0.4, 0.75) and not frames.covers(0.55, 0.9)
+    frames.keep(0.6, 0.7)
+    assert frames.pts.min() >= 0.6 - 1e-9 and frames.pts.max() < 0.7 and frames.covers(0.6, 0.7)
+    assert not frames.covers(0.55, 0.7)
+    with pytest.raises(ValueError, match="teed_empty.mp4.*no kept frame"):
+        frames.write(tmp_path / "teed_empty.mp4", start=0.9, stop=1.0)
+    assert not (tmp_path / "teed_empty.mp4").exists()
+    frames.keep(float("nan"), float("nan"))
+    assert len(frames) == 0 and not frames.covers(0.6, 0.7)
+    with pytest.raises(ValueError, match="max_width"):
+        ReviewFrames(clips["cfr"], max_width=0)
 
 
 def test_tap_sees_every_frame_and_raw_frames_tee_into_a_writer(clips, tmp_path):

@@ -52,8 +52,7 @@ import pandas as pd
 from numba import njit
 from scipy.optimize import minimize_scalar
 
-# _even_size: the output size VideoWriter gives a copy at most max_width wide
-from trackkit.video import _even_size, frame_planes, full_range_luma
+from trackkit.video import frame_planes, full_range_luma
 
 logger = logging.getLogger(__name__)
 
@@ -1828,7 +1827,7 @@ def _drone_pass(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any, h
     from calibration.drone import (DroneFrameRegistrar, DroneGroundMap, DroneGroundResult, DroneRegistration,
                                    drone_ground_map)
     from calibration.video import FootageError
-    from trackkit.video import VideoError, VideoWriter, probe, read_frames, read_timestamps
+    from trackkit.video import ReviewFrames, VideoError, probe, read_frames, read_timestamps
 
     options = dict(options)
     ground_options = {name: options.pop(name) for name in ("detect", "tolerance_px") if name in options}
@@ -1883,22 +1882,12 @@ def _drone_pass(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any, h
     pending: deque[tuple[int, float, Any]] = deque()
     highest_strided = 0  # the last strided frame whose registration has been attempted
 
-    writer = None
-    lead: deque[tuple[float, Any]] = deque()
+    # the review copy's pictures, encoded once the pass knows its stretch (the area filter keeps
+    # the few-pixel disc visible in the copy)
+    copy_frames = None
     copy_from = copy_until = None
     if review_copy is not None and tracker is not None:
-        fps = info.fps or 30
-        writer = VideoWriter(review_copy.path, min(fps, 240), codec="av1", crf=review_copy.crf,
-                             preset=review_copy.preset, max_width=review_copy.max_width, time_base=info.time_base)
-    origin = round(info.start_time / float(info.time_base)) * info.time_base
-
-    def small(frame) -> Any:
-        out_w, out_h = _even_size(frame.width, frame.height, review_copy.max_width)
-        return frame.reformat(width=out_w, height=out_h, format="yuv420p", interpolation="AREA")
-
-    def encode(pts: float, picture) -> None:
-        ticks = round(pts / float(info.time_base))
-        writer.write(picture, pts=origin + ticks * info.time_base)
+        copy_frames = ReviewFrames(video, review_copy.max_width, interpolation="AREA")
 
     def feed_tracker(final: bool) -> None:
         """Track the pending frames whose homography is final (all of them when ``final``): the
@@ -1917,20 +1906,16 @@ def _drone_pass(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any, h
 
         bar = tqdm(total=count, desc=progress if isinstance(progress, str) else "drone", unit="frame", leave=False,
                    disable=None)
-    copy_done = writer is None
     last_tracked_pts = None
     try:
         for k, pts, frame in chain(head, reader):
             decoded += 1
             if bar is not None:
                 bar.update(1)
-            if writer is not None and not copy_done:
-                if copy_from is None:
-                    lead.append((pts, small(frame)))
-                    while lead and lead[0][0] < pts - review_copy.lead:
-                        lead.popleft()
-                else:
-                    encode(pts, small(frame))
+            if copy_frames is not None:
+                copy_frames(frame, k, pts)
+                if copy_from is None:  # only the lead before the disc is found is kept
+                    copy_frames.keep(pts - review_copy.lead, math.inf)
             if tracker is None or not tracker.done:
                 strided = k % stride == 0 and k // stride > highest_strided
                 picture = _picture(frame) if strided or tracker is not None else None
@@ -1947,18 +1932,15 @@ def _drone_pass(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any, h
                     feed_tracker(False)
             if tracker is None:
                 continue
-            if writer is not None and copy_from is None and tracker.acquired:
+            if copy_frames is not None and copy_from is None and tracker.acquired:
                 copy_from = tracker.track[0][1] - review_copy.lead
-                for lead_pts, lead_picture in lead:
-                    if lead_pts >= copy_from:
-                        encode(lead_pts, lead_picture)
-                lead.clear()
+                copy_frames.keep(copy_from, math.inf)
             if tracker.done:
                 if last_tracked_pts is None:
                     found = [p for _, p, px in tracker.track if px is not None]
                     last_tracked_pts = found[-1] if found else pts
                     copy_until = last_tracked_pts + (review_copy.tail if review_copy is not None else 0.0)
-                if copy_done or copy_from is None or pts >= copy_until:
+                if copy_frames is None or copy_from is None or pts >= copy_until:
                     break
         if tracker is not None and not tracker.done:
             feed_tracker(True)  # the clip (or the stretch) ended: the last registered frame holds
@@ -1968,8 +1950,6 @@ def _drone_pass(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any, h
         if reader.truncated and reader.error is not None and tracker is not None and not tracker.done:
             tracker.decoding_failed(reader.error)
     except BaseException as exc:
-        if writer is not None:
-            writer.abort()
         if isinstance(exc, FootageError):
             return DroneClipResult(_replace(ground0, status="failed", reason=f"drone registration failed: {exc}",
                                             ground_map=None), None, frames_decoded=decoded)
@@ -1999,19 +1979,16 @@ def _drone_pass(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any, h
     try:
         ground_map = DroneGroundMap.from_registration(ground0.ground_h, registration, camera=camera, height=height)
     except ValueError as exc:
-        if writer is not None:
-            writer.abort()
         return DroneClipResult(_replace(ground0, status="failed", reason=str(exc), ground_map=None), None,
                                frames_decoded=decoded)
     ground = _replace(ground0, ground_map=ground_map, registration=registration,
                       warnings=tuple(ground0.warnings) + tuple(warnings))
     path = tracker.finish(ground_map, None) if tracker is not None else None
     copy_path = None
-    if writer is not None:
-        if copy_from is not None and writer.frames_written:
-            writer.close()
+    if copy_frames is not None and copy_from is not None:
+        copy_frames.keep(copy_from, math.inf if copy_until is None else copy_until)
+        if len(copy_frames):
+            copy_frames.write(review_copy.path, crf=review_copy.crf, preset=review_copy.preset)
             copy_path = Path(review_copy.path)
-        else:
-            writer.abort()
     logger.info("%s: single pass decoded %d of %d frames", label, decoded, count)
     return DroneClipResult(ground, path, copy_path, decoded)

@@ -361,8 +361,12 @@ def _load_cameras(path: Path | None) -> tuple[dict, dict, str]:
     return cameras, extras, ""
 
 
-def _measure_release(session: Session, throw: Throw, cameras: dict, calibration_problem: str, settings) -> tuple:
-    """(parameters {name: _Parameter}, release_position (3,), measurement or None, camera notes)."""
+def _measure_release(session: Session, throw: Throw, cameras: dict, calibration_problem: str, settings,
+                     review: dict | None = None, on_release=None) -> tuple:
+    """(parameters {name: _Parameter}, release_position (3,), measurement or None).
+
+    ``review`` and ``on_release`` go to :func:`trackkit.release.measure_release` (review copies).
+    """
     params = {name: _Parameter() for name in RELEASE_PARAMETERS}
     position = np.full(3, np.nan)
     measurement = None
@@ -381,7 +385,8 @@ def _measure_release(session: Session, throw: Throw, cameras: dict, calibration_
         return params, position, None
     try:
         measurement = measure_release(throw.folder, near, release_height=throw.release_height,
-                                      handedness=session.handedness, style=session.style)
+                                      handedness=session.handedness, style=session.style, review=review,
+                                      on_release=on_release)
     except Exception as exc:  # one bad throw never stops the session
         logger.exception("throw %s: release measurement failed", throw.id)
         reason = f"release measurement failed: {type(exc).__name__}: {exc}"
@@ -467,32 +472,91 @@ def _timed(function, *args, **kwargs) -> tuple[Any, float]:
     return function(*args, **kwargs), time.perf_counter() - clock
 
 
-def _near_review_copies(throw: Throw, measurement, folder: Path, jobs: int = 2):
-    """Start the near cameras' AV1 review copies in the background (threads: PyAV and SVT-AV1
-    release the GIL, so they run beside the drone pass). Returns {role: future of Path}."""
-    from trackkit.recording import RecordingSettings
-    from trackkit.video import transcode_review_copy
+class _NearReviewCopies:
+    """The near cameras' AV1 review copies, encoded in the background while the throw goes on.
 
-    settings = RecordingSettings()
-    tracks = {} if measurement is None else (getattr(measurement, "cameras", {}) or {})
-    todo = {}
-    for role in NEAR_ROLES:
-        video, track = throw.videos.get(role), tracks.get(role)
-        release = float(getattr(track, "release_time", float("nan"))) if track is not None else float("nan")
-        if video is not None and np.isfinite(release):
-            todo[role] = (video, max(0.0, release + settings.near_window[0]), release + settings.near_window[1])
-    if not todo:
-        return None, {}
-    folder.mkdir(parents=True, exist_ok=True)
-    pool = futures.ThreadPoolExecutor(max_workers=max(1, min(jobs, len(todo))), thread_name_prefix="review-copy")
+    A copy holds ``RecordingSettings.near_copy_window`` around its camera's release, widened by
+    :data:`REVIEW_COPY_MARGIN` when it starts from the first motion fit's release time, or the
+    video's start when the release is unknown. It is encoded from the frames the release's search
+    pass teed into :attr:`collectors` (a :class:`trackkit.video.ReviewFrames` per camera: no second
+    decode) where they cover that stretch, else transcoded from the video. One thread (PyAV and
+    SVT-AV1 release the GIL): :meth:`start` is called as soon as the motion fit dates a camera's
+    release, so the copies are encoded while the attitude and spin fits keep one core busy.
+    """
 
-    def make(role, video, start, stop):
-        target = folder / f"{throw.id}_{role}_review.mp4"
-        transcode_review_copy(video, target, max_width=settings.near_max_width, codec="av1", start=start, stop=stop,
-                              crf=settings.crf, preset=settings.preset, strict=False)
+    def __init__(self, throw: Throw, folder: Path) -> None:
+        from trackkit.recording import RecordingSettings
+        from trackkit.video import ReviewFrames, VideoError
+
+        self.throw, self.folder = throw, folder
+        self.settings = RecordingSettings()
+        self.collectors: dict = {}
+        for role in NEAR_ROLES:
+            video = throw.videos.get(role)
+            if video is None:
+                continue
+            try:
+                self.collectors[role] = ReviewFrames(video, max_width=self.settings.near_max_width)
+            except (VideoError, OSError) as exc:  # the release pass reports the video's problem
+                logger.debug("throw %s: no review frames for %s: %s", throw.id, role, exc)
+        self.jobs: dict[str, futures.Future] = {}
+        self._pool = futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"review-copy-{throw.id}")
+
+    def start(self, role: str, release_time: float) -> None:
+        """Encode ``role``'s copy around ``release_time`` (s, its clock; NaN: unknown)."""
+        video = self.throw.videos.get(role)
+        if video is None or role in self.jobs:
+            return
+        start, stop = self.settings.near_copy_window(release_time)
+        if math.isfinite(release_time):
+            start, stop = max(0.0, start - REVIEW_COPY_MARGIN), stop + REVIEW_COPY_MARGIN
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.jobs[role] = self._pool.submit(self._make, role, video, start, stop)
+
+    def start_remaining(self, measurement) -> None:
+        """Start the copies :meth:`start` was not called for: the measured release where there
+        is one, else (a camera with footage but no release) the video from its start."""
+        tracks = {} if measurement is None else (getattr(measurement, "cameras", {}) or {})
+        for role in NEAR_ROLES:
+            track = tracks.get(role)
+            release = float(getattr(track, "release_time", math.nan)) if track is not None else math.nan
+            if math.isfinite(release) or role in self.collectors:
+                self.start(role, release)
+
+    def _make(self, role: str, video: Path, start: float | None, stop: float) -> Path:
+        from trackkit.video import transcode_review_copy
+
+        target = self.folder / f"{self.throw.id}_{role}_review.mp4"
+        frames = self.collectors.get(role)
+        settings = self.settings
+        if frames is not None and frames.covers(0.0 if start is None else start, stop):
+            frames.write(target, start=start, stop=stop, codec="av1", crf=settings.crf, preset=settings.preset)
+        else:
+            transcode_review_copy(video, target, max_width=settings.near_max_width, codec="av1", start=start,
+                                  stop=stop, crf=settings.crf, preset=settings.preset, strict=False)
         return target
 
-    return pool, {role: pool.submit(make, role, *args) for role, args in todo.items()}
+    def results(self) -> dict[str, Path]:
+        """Wait for the copies; {role: copy}. A failed copy is logged and left out (the
+        recording then makes its own or says why not)."""
+        copies = {}
+        for role, job in self.jobs.items():
+            try:
+                copies[role] = job.result()
+            except (ValueError, OSError) as exc:
+                logger.warning("throw %s: %s review copy failed: %s", self.throw.id, role, exc)
+        self.close()
+        return copies
+
+    def close(self) -> None:
+        """Stop the encoding thread (after the copies started) and free the kept frames."""
+        self._pool.shutdown(wait=True)
+        self.collectors = {}
+
+
+#: s added on both sides of a near review copy started from the first motion fit's release time
+#: (the curved-flight refit moves it by a few ms).
+REVIEW_COPY_MARGIN = 0.02
 
 
 def _tracker_path(throw: Throw, release_xy) -> tuple[pd.DataFrame | None, float, float, float, str]:
@@ -674,7 +738,11 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
 
     # ---- 2. release parameters
     clock = time.perf_counter()
-    params, position, measurement = _measure_release(session, throw, cameras, calibration_problem, settings)
+    near_copies = _NearReviewCopies(throw, review_folder) if settings.recording else None
+    params, position, measurement = _measure_release(
+        session, throw, cameras, calibration_problem, settings,
+        review=near_copies.collectors if near_copies is not None else None,
+        on_release=near_copies.start if near_copies is not None else None)
     timings["release_s"] = time.perf_counter() - clock
     table = _session_release(session.document, throw)
     for name in RELEASE_PARAMETERS:
@@ -684,8 +752,8 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
             params[name] = _Parameter(table[name], unc, "session.toml release table (hand-measured"
                                       + ("" if given else ", uncertainty: the study's measurement interval") + ")", "")
     release_xy = position[:2] if np.all(np.isfinite(position[:2])) else np.zeros(2)
-    copy_pool, near_copies = (_near_review_copies(throw, measurement, review_folder) if settings.recording
-                              else (None, {}))
+    if near_copies is not None:
+        near_copies.start_remaining(measurement)
     drone_copy = None
 
     # ---- 3. measured path
@@ -869,13 +937,7 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
     if settings.recording:
         clock = time.perf_counter()
         copies = {"drone": drone_copy} if drone_copy is not None else {}
-        for role, job in near_copies.items():
-            try:
-                copies[role] = job.result()
-            except (ValueError, OSError) as exc:  # the recording makes its own copy (or says why not)
-                logger.warning("throw %s: %s review copy failed: %s", throw.id, role, exc)
-        if copy_pool is not None:
-            copy_pool.shutdown()
+        copies.update(near_copies.results())
         timings["review_copies_wait_s"] = time.perf_counter() - clock
         recording = _write_throw_recording(context, throw, session, cameras, measurement, path, drone_reason, ground,
                                            params, trajectory, measured, mc, status, message, disc, copies)

@@ -246,18 +246,40 @@ def _clean_window(obs: DiscObservations) -> NDArray[np.int64]:
     return good[(obs.pts[good] - obs.pts[good[0]]) <= FIT_WINDOW]
 
 
-def _camera_pass(role: str, video: Path, camera, release_height: float, diameter: float):
-    """Search and measure one camera; returns (observations or None, status)."""
+#: Stretch of a camera's decoded frames a review collector keeps, s around the first detection
+#: of the disc's track. The fitted release came 0.005-0.29 s before that detection on 52
+#: camera tracks of the benchmark's sample throws, and review copies hold 0.1 s before the
+#: release to 0.25 s after it (:class:`trackkit.recording.RecordingSettings`; with the release
+#: unknown, the video's first 0.35 s); a copy the kept frames do not cover is transcoded from
+#: the video instead.
+REVIEW_KEEP = (-0.5, 0.35)
+
+
+def _camera_pass(role: str, video: Path, camera, release_height: float, diameter: float, review=None):
+    """Search and measure one camera; returns (observations or None, status).
+
+    ``review`` (a :class:`trackkit.video.ReviewFrames` or None) is teed the search pass's
+    frames and trimmed to :data:`REVIEW_KEEP` around the track; without a track, to the video's
+    first ``REVIEW_KEEP[1] - REVIEW_KEEP[0]`` s; emptied when the video cannot be read.
+    """
     if camera is None:
         return None, f"no calibration for camera {role!r} (video {video})"
     if not video.exists():
         return None, f"no video ({video} does not exist)"
     try:
-        search = search_flight(video, camera, release_height=release_height, diameter=diameter)
+        search = search_flight(video, camera, release_height=release_height, diameter=diameter, tap=review)
+        if review is not None:
+            if search.status == "ok" and len(search.pts):
+                first = float(search.pts[0])
+                review.keep(first + REVIEW_KEEP[0], first + REVIEW_KEEP[1])
+            else:  # no release to centre on: a review copy then shows the video from its start
+                review.keep(0.0, REVIEW_KEEP[1] - REVIEW_KEEP[0])
         if search.status != "ok":
             return None, f"{search.status} ({video})"
         obs = measure_disc(video, camera, search, diameter=diameter)
     except VideoError as exc:
+        if review is not None:
+            review.keep(math.nan, math.nan)  # a part of a bad video is no review copy
         return None, str(exc)
     if obs.status != "ok":
         return None, f"{obs.status} ({video})"
@@ -647,7 +669,8 @@ def _curved_motion(tracks, motion, values, attitude, spin_rate, spin_direction, 
 def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, handedness: str = "right",
                     style: str = "backhand", diameter: float = 0.211, throw: str | None = None,
                     videos: dict | None = None, disc: simcore.Disc | None = None,
-                    wind: simcore.Wind | None = None) -> ReleaseMeasurement:
+                    wind: simcore.Wind | None = None, review: dict | None = None,
+                    on_release=None) -> ReleaseMeasurement:
     """Measure the release parameters of one throw from its near cameras.
 
     Parameters
@@ -673,6 +696,14 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
         release (default ``simcore.load_disc("dd2")``); ``diameter`` stays the outline's size.
     wind : simcore.Wind, optional
         Wind for that prediction (default still air).
+    review : dict of str to trackkit.video.ReviewFrames, optional
+        By role: collectors the search pass tees its decoded frames into, so that review copies
+        need no second decode; each keeps :data:`REVIEW_KEEP` around its camera's track.
+    on_release : callable, optional
+        ``on_release(role, release_time)`` is called for each camera as soon as the first joint
+        motion fit dates its release (s on that camera's clock), before the attitude, spin and
+        curved-flight fits, e.g. to start encoding its review copy while they run. The final
+        ``CameraTrack.release_time`` (after the curved-flight refit) can differ by a few ms.
 
     Returns
     -------
@@ -701,7 +732,8 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
     for role in NEAR_ROLES:
         video = Path(videos.get(role, throw_dir / f"{role}.mp4"))
         paths[role] = video
-        obs, status = _camera_pass(role, video, cameras.get(role), release_height, diameter)
+        obs, status = _camera_pass(role, video, cameras.get(role), release_height, diameter,
+                                   review=(review or {}).get(role))
         statuses[role] = status
         if obs is not None:
             observations[role] = obs
@@ -746,6 +778,14 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
     else:
         params.update(_motion_parameters(motion, values, cov, readmitted, dropped))
         release_position = motion.p0.copy()
+        if on_release is not None:
+            for role in observations:
+                tau = motion.tau.get(cameras[role].name, math.nan)
+                if math.isfinite(tau):
+                    try:
+                        on_release(role, float(tau))
+                    except Exception:  # the caller's side job never costs the measurement
+                        log.exception("throw %s: on_release(%r, %.4f) failed", throw, role, tau)
 
     # ------------------------------------------------------------------ attitude
     attitude = None

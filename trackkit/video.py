@@ -48,7 +48,8 @@ Writing
 :class:`VideoWriter` writes H.264 (libx264) or AV1 (libsvtav1) in yuv420p, at constant frame
 rate or with explicit per-frame timestamps, atomically (temporary file, renamed on success).
 :func:`transcode_review_copy` makes a downscaled AV1 copy of a stretch that keeps the source
-timestamps, for the rerun viewer.
+timestamps, for the rerun viewer; :class:`ReviewFrames` makes the same copy from frames decoded
+for another purpose (a ``tap``), without a second decode.
 
 Notes
 -----
@@ -90,6 +91,7 @@ __all__ = [
     "VideoInfo",
     "VideoTimestampError",
     "VideoTruncatedError",
+    "ReviewFrames",
     "VideoWriter",
     "find_gaps",
     "frame_array",
@@ -98,6 +100,7 @@ __all__ = [
     "probe",
     "read_frames",
     "read_timestamps",
+    "review_copy_writer",
     "transcode_review_copy",
 ]
 
@@ -1334,6 +1337,56 @@ class _Aborted(Exception):
     """Internal signal that makes the atomic context discard its temporary file."""
 
 
+#: SVT-AV1 options of review copies. They are encoded beside other work (the drone pass, the
+#: near cameras), where one encoder thread costs about a quarter less CPU per frame than the
+#: encoder's own thread pool, and adaptive quantisation off another fifth, with no difference
+#: to see at CRF 38 (measured on the sample preset's 480x270 and 640x360 copies, preset 13).
+REVIEW_ENCODER_OPTIONS = {"svtav1-params": "lp=1:aq-mode=0"}
+#: Keyframe interval of review copies, s (a viewer seeking decodes at most this much of a small
+#: copy; longer than the default 1 s costs a 30 fps copy 15 % less CPU).
+REVIEW_KEYFRAME_INTERVAL = 2.0
+
+
+def review_copy_writer(info: VideoInfo, dst: PathLike, *, max_width: int, codec: Literal["av1", "h264"] = "av1",
+                       crf: int | None = None, preset: str | None = None) -> tuple[VideoWriter, Fraction]:
+    """(writer, origin) for a review copy of the video `info` describes.
+
+    Parameters
+    ----------
+    info : VideoInfo
+        The source (:func:`probe`).
+    dst : str or os.PathLike
+        Output (``.mp4``); the writer writes it atomically when closed.
+    max_width : int
+        px (aspect kept, sides even, never upscaled).
+    codec, crf, preset
+        As in :class:`VideoWriter`; AV1 copies use :data:`REVIEW_ENCODER_OPTIONS`, and every copy
+        a keyframe each :data:`REVIEW_KEYFRAME_INTERVAL`.
+
+    Returns
+    -------
+    writer : VideoWriter
+        In the source's time base (frame rate capped at SVT-AV1's 240 for rate control only).
+    origin : fractions.Fraction
+        The source's start in exact ticks, s: write a frame at ``pts`` (s, :func:`read_frames`
+        clock) at ``origin + round(pts / time_base) * time_base`` and it keeps its media time
+        tick for tick.
+    """
+    fps = info.fps or Fraction(30)
+    if codec == "av1" and fps > _SVT_MAX_FPS:
+        # Only rate control sees the nominal rate; every frame keeps its own timestamp.
+        log.info("%s: review copy declared at %d fps (source %s fps)", info.path, _SVT_MAX_FPS, fps)
+        fps = Fraction(_SVT_MAX_FPS)
+    dst_path = Path(dst)
+    if dst_path.resolve() == info.path.resolve():
+        raise ValueError(f"{dst_path}: the review copy would overwrite its source")
+    origin = round(Fraction(info.start_time) / info.time_base) * info.time_base
+    writer = VideoWriter(dst_path, fps, codec=codec, crf=crf, preset=preset, time_base=info.time_base,
+                         max_width=max_width, gop=max(1, round(REVIEW_KEYFRAME_INTERVAL * fps)),
+                         encoder_options=REVIEW_ENCODER_OPTIONS if _ENCODERS[codec] == "libsvtav1" else None)
+    return writer, origin
+
+
 def transcode_review_copy(src: PathLike, dst: PathLike, *, max_width: int = 960,
                           codec: Literal["av1", "h264"] = "av1", start: float | None = None,
                           stop: float | None = None, crf: int | None = None,
@@ -1362,23 +1415,122 @@ def transcode_review_copy(src: PathLike, dst: PathLike, *, max_width: int = 960,
     VideoInfo
         Of the copy. Every copied frame keeps its source media time, in the source time
         base: ``copy.start_time + copy_pts == source.start_time + source_pts``.
+
+    See Also
+    --------
+    ReviewFrames : the same copy from frames decoded for another purpose (no second decode).
     """
     info = probe(src)
-    fps = info.fps or Fraction(30)
-    if codec == "av1" and fps > _SVT_MAX_FPS:
-        # Only rate control sees the nominal rate; every frame keeps its own timestamp.
-        log.info("%s: review copy declared at %d fps (source %s fps)", src, _SVT_MAX_FPS, fps)
-        fps = Fraction(_SVT_MAX_FPS)
-    dst_path = Path(dst)
-    if dst_path.resolve() == info.path.resolve():
-        raise ValueError(f"{dst_path}: the review copy would overwrite its source")
-    # The source origin in exact ticks, so copied timestamps are the source's, tick for tick.
-    origin = round(Fraction(info.start_time) / info.time_base) * info.time_base
-    with VideoWriter(dst_path, fps, codec=codec, crf=crf, preset=preset,
-                     time_base=info.time_base, max_width=max_width) as writer:
+    writer, origin = review_copy_writer(info, dst, max_width=max_width, codec=codec, crf=crf, preset=preset)
+    with writer:
         # raw decoded pictures go straight to the scaler (no full-size BGR round trip)
         with read_frames(src, start=start, stop=stop, strict=strict, raw=True) as frames:
             for frame in frames:
                 ticks = round(frame.pts / info.time_base)
                 writer.write(frame.image, pts=origin + ticks * info.time_base)
-    return probe(dst_path)
+    return probe(dst)
+
+
+class ReviewFrames:
+    """Downscaled pictures of frames decoded for another purpose, kept for a review copy.
+
+    A ``tap`` for :func:`read_frames` (or called the same way by a pass that has the decoded
+    frames): each frame is scaled to the copy's size as it passes, and :meth:`write` later
+    encodes any stretch of them as the same copy :func:`transcode_review_copy` would make,
+    without decoding the file a second time.
+
+    Parameters
+    ----------
+    source : str or os.PathLike
+        The video being decoded (for its size, time base and origin).
+    max_width : int, default 480
+        Width of the copy, px (aspect kept, sides even; never upscaled).
+    interpolation : str, default "FAST_BILINEAR"
+        swscale filter of the downscale: fast bilinear costs about 0.3 ms a frame from 960x540
+        and 0.6 ms from 2704x1520 on one core (decoding the frame costs 1-5 ms); ``"AREA"``
+        (1.5 ms from 2704x1520) keeps a few-pixel object visible.
+
+    Notes
+    -----
+    A 480x270 yuv420p picture is 194 kB: a 1000-frame clip holds about 190 MB until
+    :meth:`keep` trims it. Holding the decoded pictures themselves and downscaling only the
+    frames a copy needs costs as much CPU (page faults on the decoder's fresh buffers, measured
+    with perf on the sample preset) and 4-30 times the memory.
+    """
+
+    def __init__(self, source: PathLike, max_width: int = 480, *, interpolation: str = "FAST_BILINEAR") -> None:
+        if isinstance(max_width, bool) or not isinstance(max_width, numbers.Integral) or max_width < 2:
+            raise ValueError(f"max_width must be an integer >= 2, got {max_width!r}")
+        self.info = probe(source)
+        self.size = _even_size(self.info.width, self.info.height, int(max_width))
+        self.interpolation = str(interpolation)
+        self._pts: list[float] = []
+        self._pictures: list[av.VideoFrame] = []
+
+    def __call__(self, frame: av.VideoFrame, index: int, pts: float) -> None:
+        """The tap: keep a downscaled copy of ``frame`` (at ``pts`` s)."""
+        if self._pts and pts <= self._pts[-1]:
+            return  # a second pass over the same stretch adds nothing
+        self._pts.append(float(pts))
+        self._pictures.append(frame.reformat(width=self.size[0], height=self.size[1], format="yuv420p",
+                                             interpolation=self.interpolation))
+
+    def __len__(self) -> int:
+        return len(self._pts)
+
+    @property
+    def pts(self) -> np.ndarray:
+        """Times of the kept frames, s on the source's :func:`read_frames` clock."""
+        return np.asarray(self._pts, dtype=float)
+
+    def keep(self, start: float, stop: float) -> None:
+        """Drop every kept frame outside ``start <= pts < stop`` (s)."""
+        kept = [(t, p) for t, p in zip(self._pts, self._pictures) if start <= t < stop]
+        self._pts = [t for t, _ in kept]
+        self._pictures = [p for _, p in kept]
+
+    def covers(self, start: float, stop: float) -> bool:
+        """Whether the kept frames span ``[start, stop)`` (s), to within a frame period."""
+        if not self._pts:
+            return False
+        period = float(1 / self.info.fps) if self.info.fps else 1 / 30
+        return self._pts[0] <= max(start, 0.0) + 0.5 * period and self._pts[-1] >= min(
+            stop, self.info.duration or math.inf) - 1.5 * period
+
+    def write(self, dst: PathLike, *, start: float | None = None, stop: float | None = None,
+              codec: Literal["av1", "h264"] = "av1", crf: int | None = None,
+              preset: str | None = None) -> VideoInfo:
+        """Encode the kept frames with ``start <= pts < stop`` as a review copy.
+
+        Parameters
+        ----------
+        dst : str or os.PathLike
+            Output (``.mp4``), written atomically.
+        start, stop : float, optional
+            Stretch, s on the source's clock (default: every kept frame).
+        codec, crf, preset
+            As in :func:`transcode_review_copy`.
+
+        Returns
+        -------
+        VideoInfo
+            Of the copy; its frames keep their source media times exactly, as with
+            :func:`transcode_review_copy`.
+
+        Raises
+        ------
+        ValueError
+            No kept frame lies in the stretch (naming `dst` and the source).
+        """
+        lo = -math.inf if start is None else float(start)
+        hi = math.inf if stop is None else float(stop)
+        half_tick = 0.5 * float(self.info.time_base)
+        chosen = [(t, p) for t, p in zip(self._pts, self._pictures) if lo - half_tick <= t < hi - half_tick]
+        if not chosen:
+            raise ValueError(f"{dst}: no kept frame of {self.info.path} lies in {lo:.4f}..{hi:.4f} s")
+        writer, origin = review_copy_writer(self.info, dst, max_width=self.size[0], codec=codec, crf=crf,
+                                            preset=preset)
+        with writer:
+            for t, picture in chosen:
+                writer.write(picture, pts=origin + round(t / self.info.time_base) * self.info.time_base)
+        return probe(dst)

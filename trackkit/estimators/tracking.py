@@ -468,7 +468,7 @@ _KERNEL3 = np.ones((3, 3), np.uint8)
 
 
 def search_flight(path, camera, *, release_height: float = 1.5, diameter: float = 0.211,
-                  strict: bool = False) -> SearchResult:
+                  strict: bool = False, tap=None) -> SearchResult:
     """Search pass: find the disc's flight in a near camera's video.
 
     Parameters
@@ -477,6 +477,10 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
         Video file.
     camera : calibration.Camera
     release_height, diameter : float, m
+    tap : callable, optional
+        ``tap(frame, index, pts)`` sees every decoded frame (:func:`trackkit.video.read_frames`),
+        e.g. a :class:`trackkit.video.ReviewFrames` keeping a review copy's pictures: this pass
+        decodes the whole video anyway.
 
     Returns
     -------
@@ -504,7 +508,7 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     frames = []
     pts = []
     # only the region is converted (luma straight from the decoded planes, shrunk first)
-    reader = read_frames(path, raw=True, strict=False)
+    reader = read_frames(path, raw=True, strict=False, tap=tap)
     with reader:
         for frame in reader:
             if len(frames) == len(stack):
