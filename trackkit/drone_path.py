@@ -66,6 +66,7 @@ __all__ = [
     "detect_blobs",
     "residual_score",
     "ReviewCopyRequest",
+    "ShapeNuisance",
     "release_from_shape",
     "release_from_track",
     "track_drone_clip",
@@ -133,6 +134,14 @@ class DroneTrackSettings:
     shape_heading_floor : float
         rad, model error added in quadrature to the aligned heading's fit uncertainty (the
         simulated shape's own error: wind, roll, nose; calibrated on the benchmark throws).
+    shape_offset_sigma : float
+        m, prior sigma of a constant offset of the mapped detections from the disc, fitted with
+        the shape alignment (:func:`release_from_shape`): the track's smooth errors (ground map,
+        registration, parallax) do not show in the detections' scatter about the fit, yet an
+        offset of the early track from the release point turns the heading. 0.05 m is of the
+        order of the tracker's path error against the truth with true heights (0.08 m RMS over
+        whole flights, ``bench_drone.py``); 0.03-0.08 m gave the same heading errors on the
+        benchmark throws (docs/process.md). 0 leaves the offset out.
     smooth_window : int
         Frames of the local quadratic smoother of the mapped path (odd; 1 = no smoothing).
     max_fill : int
@@ -170,6 +179,7 @@ class DroneTrackSettings:
     max_release_gap: float = 0.6
     shape_window: float = 0.8
     shape_heading_floor: float = math.radians(0.3)
+    shape_offset_sigma: float = 0.05
     smooth_window: int = 5
     max_fill: int = 6
     landing_search: float = 2.0
@@ -279,7 +289,8 @@ class DronePath:
         })
 
     def with_height(self, ground_map: Any, height: HeightProfile, *, settings: "DroneTrackSettings | None" = None,
-                    release_height: float = 1.5, shape: "FlightShape | None" = None) -> "DronePath":
+                    release_height: float = 1.5, shape: "FlightShape | None" = None,
+                    nuisance: "ShapeNuisance | None" = None) -> "DronePath":
         """Redo the mapping, release time and heading with another height profile.
 
         The detections (pixels) are kept; only the parallax correction changes. Two passes of
@@ -295,10 +306,14 @@ class DronePath:
             A simulated flight of the measured release (s since release, (M, 2) field m, rad):
             the release time and heading then come from aligning it with the early track
             (:func:`release_from_shape`) instead of a quadratic fit (:func:`release_from_track`).
+        nuisance : ShapeNuisance, optional
+            How ``shape`` (and the heights) change with the simulated release's uncertain
+            parameters: they are fitted with the alignment under their priors and the heading's
+            uncertainty includes them (:func:`release_from_shape`). Only used with ``shape``.
         """
         if len(self) == 0:
             return self
-        return _map_path(self, ground_map, height, settings or DroneTrackSettings(), release_height, shape)
+        return _map_path(self, ground_map, height, settings or DroneTrackSettings(), release_height, shape, nuisance)
 
 
 # ------------------------------------------------------------------------------------ scoring
@@ -1436,9 +1451,68 @@ def _shape_positions(t_model: np.ndarray, xy_model: np.ndarray, tau: np.ndarray)
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class ShapeNuisance:
+    """How a simulated flight (a :data:`FlightShape`) changes with its uncertain inputs.
+
+    Each column is the change of the simulated path when one input (a release parameter, a
+    wind component) moves by its 1-sigma uncertainty, on the shape's time axis; the inputs'
+    priors are then standard normal. :func:`release_from_shape` fits them with the alignment,
+    so an error of the measured release (a nose angle that changes the lift, a gust that
+    turns the wind) is taken up where the track shows it, and the heading's uncertainty is
+    the marginal one over them.
+
+    Attributes
+    ----------
+    xy : ndarray, shape (M, 2, P)
+        Field m per 1 sigma of each of the P inputs, at the shape's times.
+    z : ndarray, shape (M, P), optional
+        m of height per 1 sigma (the parallax of the mapped detections changes with it).
+    names : tuple of str
+        The P inputs (for the provenance), e.g. ``("nose", "roll", "wind_x", "wind_y")``.
+    """
+
+    xy: np.ndarray
+    z: np.ndarray | None = None
+    names: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        xy = np.asarray(self.xy, dtype=np.float64)
+        if xy.ndim != 3 or xy.shape[1] != 2:
+            raise ValueError(f"ShapeNuisance.xy: expected shape (M, 2, P), got {xy.shape}")
+        object.__setattr__(self, "xy", xy)
+        if self.z is not None:
+            z = np.asarray(self.z, dtype=np.float64)
+            if z.shape != (xy.shape[0], xy.shape[2]):
+                raise ValueError(f"ShapeNuisance.z: expected shape {(xy.shape[0], xy.shape[2])}, got {z.shape}")
+            object.__setattr__(self, "z", z)
+        if self.names and len(self.names) != xy.shape[2]:
+            raise ValueError(f"ShapeNuisance.names: {len(self.names)} names for {xy.shape[2]} inputs")
+
+
+def _mixed_soft_l1(n_robust: int, scale: float) -> Callable[[np.ndarray], np.ndarray]:
+    """``least_squares`` loss: soft-L1 with ``scale`` on the first ``n_robust`` residuals, plain
+    squares on the rest (the priors: a robust prior would let a nuisance run away)."""
+    c2 = scale * scale
+
+    def loss(z):
+        rho = np.empty((3, z.size))
+        rho[0], rho[1], rho[2] = z, 1.0, 0.0
+        zr = z[:n_robust] / c2
+        root = np.sqrt(1.0 + zr)
+        rho[0, :n_robust] = 2.0 * c2 * (root - 1.0)
+        rho[1, :n_robust] = 1.0 / root
+        rho[2, :n_robust] = -0.5 / (c2 * root**3)
+        return rho
+
+    return loss
+
+
 def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, shape: FlightShape, *,
                        window: float = 1.2, max_gap: float = 0.6, min_sigma: float = 0.02,
-                       start: tuple[float, float] | None = None) -> tuple[float, float, float, float, float]:
+                       start: tuple[float, float] | None = None, nuisance: ShapeNuisance | None = None,
+                       parallax: np.ndarray | None = None,
+                       offset_sigma: float = 0.0) -> tuple[float, float, float, float, float]:
     """Release time and initial heading by aligning a simulated flight with the early track.
 
     The measured points ``xy`` at clock times ``t`` are modelled as the simulated path turned
@@ -1453,6 +1527,15 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
     first ``window`` s of valid points; the heading is the simulated one plus ``delta``; the
     uncertainties are the fit's covariance with the residual scatter (at least ``min_sigma``).
 
+    With ``nuisance``, the simulated path is ``s + X theta`` (``X`` = ``nuisance.xy``, theta
+    standard normal under its prior) and, with ``nuisance.z`` and ``parallax``, each detection
+    moves by its parallax for the heights' change ``Z theta``; theta is fitted with the three
+    parameters (a linearised joint fit, its prior as extra residuals) and the heading's sigma
+    is the marginal one: an error of the simulated release that the track cannot tell from a
+    turn of the heading widens it instead of biasing it unseen. With ``offset_sigma``, a
+    constant offset ``o`` of the detections (field frame, prior ``N(0, offset_sigma^2)`` per
+    component) is fitted the same way: ``xy(t) = r0 + R(delta) (s(k (t - t_r)) - r0) + o``.
+
     Parameters
     ----------
     t : ndarray, shape (N,), s (any clock)
@@ -1465,9 +1548,17 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
     max_gap : float, s
         The release may precede the first valid point by at most this.
     min_sigma : float, m
-        Floor of the position scatter used for the covariance.
+        Floor of the position scatter used for the covariance (and for the weight of the
+        detections against the nuisances' priors).
     start : (release_time, heading), optional
         Initial guess (default: :func:`release_from_track`).
+    nuisance : ShapeNuisance, optional
+        The shape's change per 1 sigma of its uncertain inputs, on ``t_model``.
+    parallax : ndarray, shape (N, 2), optional
+        Field m per m of height of each point of ``xy`` (how its mapping moves with the disc's
+        height); needed for ``nuisance.z`` to be used.
+    offset_sigma : float, m
+        Prior sigma of a constant offset of the detections (0: none).
 
     Returns
     -------
@@ -1477,7 +1568,7 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
     Raises
     ------
     ValueError
-        Fewer than 4 valid points, or a malformed ``shape``.
+        Fewer than 4 valid points, or a malformed ``shape``, ``nuisance`` or ``parallax``.
     """
     from scipy.optimize import least_squares
 
@@ -1487,8 +1578,24 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
     if t_model.ndim != 1 or len(t_model) < 3 or xy_model.shape[0] != len(t_model) or np.any(np.diff(t_model) <= 0):
         raise ValueError(f"shape: expected increasing times (M,) and positions (M, 2), got {t_model.shape} and "
                          f"{xy_model.shape}")
+    n_shape = 0
+    if nuisance is not None:
+        if nuisance.xy.shape[0] != len(t_model):
+            raise ValueError(f"nuisance: {nuisance.xy.shape[0]} samples for a shape of {len(t_model)}")
+        n_shape = nuisance.xy.shape[2]
+    if not (math.isfinite(offset_sigma) and offset_sigma >= 0):
+        raise ValueError(f"offset_sigma: expected a non-negative number of m, got {offset_sigma!r}")
+    n_offset = 2 if offset_sigma > 0 else 0
+    n_nuisance = n_shape + n_offset
     release_xy = np.asarray(release_xy, dtype=np.float64).reshape(2)
     valid = np.all(np.isfinite(xy), axis=1) & np.isfinite(t)
+    use_parallax = nuisance is not None and nuisance.z is not None and parallax is not None
+    if use_parallax:
+        parallax = np.asarray(parallax, dtype=np.float64)
+        if parallax.shape != np.shape(xy):
+            raise ValueError(f"parallax: expected the shape of xy {np.shape(xy)}, got {parallax.shape}")
+        valid &= np.all(np.isfinite(parallax), axis=1)
+        parallax = parallax[valid]
     t, xy = t[valid], xy[valid]
     if len(t) < 4:
         raise ValueError(f"release_from_shape: {len(t)} valid points, at least 4 are needed")
@@ -1498,36 +1605,64 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
         rt0, heading0 = start
     select = t <= t[0] + window
     tt, pp = t[select], xy[select]
+    if use_parallax:
+        parallax = parallax[select]
     origin = xy_model[0]
 
     def model(params):
-        delta, t_r, log_k = params
+        delta, t_r, log_k = params[:3]
+        path_model = xy_model if not n_shape else xy_model + nuisance.xy @ params[3:3 + n_shape]
         tau = np.exp(log_k) * (tt - t_r)
-        rel = _shape_positions(t_model, xy_model, tau) - origin
+        rel = _shape_positions(t_model, path_model, tau) - origin
         c, s = math.cos(delta), math.sin(delta)
-        return release_xy + np.column_stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]])
+        out = release_xy + np.column_stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]])
+        if n_offset:
+            out = out + offset_sigma * params[3 + n_shape:]
+        return out
 
-    def residual(params):
-        return (model(params) - pp).ravel()
+    def data_residual(params):
+        observed = pp
+        if use_parallax:
+            # the detections were mapped at the shape's heights: they move with its height change
+            dz = np.interp(np.exp(params[2]) * (tt - params[1]), t_model, nuisance.z @ params[3:3 + n_shape],
+                           right=0.0)
+            observed = pp + parallax * dz[:, None]
+        return (model(params) - observed).ravel()
+
+    def residual(params, sigma):
+        # data in units of their sigma, then the nuisances' standard-normal prior
+        return np.concatenate([data_residual(params) / sigma, params[3:]])
 
     delta0 = (heading0 - heading_model + math.pi) % (2 * math.pi) - math.pi
-    x0 = np.array([delta0, rt0, 0.0])
-    lower = np.array([-math.pi / 6, t[0] - max_gap, math.log(0.6)])
-    upper = np.array([math.pi / 6, t[0], math.log(1.6)])
+    x0 = np.concatenate([[delta0, rt0, 0.0], np.zeros(n_nuisance)])
+    # a nuisance beyond 4 sigma of its prior is not an error of the measured release
+    lower = np.concatenate([[-math.pi / 6, t[0] - max_gap, math.log(0.6)], np.full(n_nuisance, -4.0)])
+    upper = np.concatenate([[math.pi / 6, t[0], math.log(1.6)], np.full(n_nuisance, 4.0)])
     x0 = np.clip(x0, lower + 1e-9, upper - 1e-9)
-    fit = least_squares(residual, x0, bounds=(lower, upper), loss="soft_l1", f_scale=0.1, x_scale=[0.01, 0.01, 0.02])
-    r = residual(fit.x)
-    dof = max(r.size - 3, 1)
-    sigma = max(math.sqrt(float(r @ r) / dof), min_sigma)
+    n_data = 2 * len(tt)
+    x_scale = np.concatenate([[0.01, 0.01, 0.02], np.ones(n_nuisance)])
+    sigma = min_sigma
+    for _ in range(2 if n_nuisance else 1):
+        # soft-L1 beyond 0.1 m of the data (compression ghosts, a stray detection), as a scale in
+        # units of the current sigma
+        fit = least_squares(residual, x0, args=(sigma,), bounds=(lower, upper),
+                            loss=_mixed_soft_l1(n_data, 0.1 / sigma), x_scale=x_scale)
+        r = data_residual(fit.x)
+        dof = max(r.size - 3, 1)
+        new_sigma = max(math.sqrt(float(r @ r) / dof), min_sigma)
+        x0, converged = fit.x, abs(new_sigma - sigma) <= 0.1 * sigma
+        sigma = new_sigma
+        if converged:
+            break
     # the plain (not robust-weighted) Jacobian, by central differences
-    steps = np.array([1e-5, 1e-5, 1e-5])
-    J = np.column_stack([(residual(fit.x + e) - residual(fit.x - e)) / (2 * e[i])
+    steps = np.full(3 + n_nuisance, 1e-5)
+    J = np.column_stack([(residual(x0 + e, sigma) - residual(x0 - e, sigma)) / (2 * e[i])
                          for i, e in enumerate(np.diag(steps))])
     try:
-        cov = np.linalg.inv(J.T @ J) * sigma**2
+        cov = np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
-        cov = np.full((3, 3), np.nan)
-    delta, t_r, log_k = map(float, fit.x)
+        cov = np.full((3 + n_nuisance, 3 + n_nuisance), np.nan)
+    delta, t_r, log_k = map(float, x0[:3])
     heading = (heading_model + delta + math.pi) % (2 * math.pi) - math.pi
     v0 = (xy_model[1] - xy_model[0]) / (t_model[1] - t_model[0])
     speed = float(np.exp(log_k) * np.linalg.norm(v0))
@@ -1535,7 +1670,8 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
 
 
 def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings: DroneTrackSettings,
-              release_height: float, shape: FlightShape | None = None) -> DronePath:
+              release_height: float, shape: FlightShape | None = None,
+              nuisance: ShapeNuisance | None = None) -> DronePath:
     h_of_tau = _height_function(height, release_height)
     found = path.found
     frames = path.frames
@@ -1570,10 +1706,15 @@ def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings:
                 path.pts, np.where(found[:, None], xy, np.nan), path.release_point,
                 window=settings.release_window, max_gap=settings.max_release_gap)
             if shape is not None:
+                parallax = None
+                if nuisance is not None and nuisance.z is not None:
+                    # field m per m of height of each detection, where it was mapped
+                    parallax = np.where(found[:, None], mapped(heights + 1.0) - xy, np.nan)
                 release_time, rt_unc, heading, heading_unc, speed = release_from_shape(
                     path.pts, np.where(found[:, None], xy, np.nan), path.release_point, shape,
                     window=settings.shape_window, max_gap=settings.max_release_gap,
-                    start=(release_time, heading))
+                    start=(release_time, heading), nuisance=nuisance, parallax=parallax,
+                    offset_sigma=settings.shape_offset_sigma)
                 heading_unc = math.hypot(heading_unc, settings.shape_heading_floor)
         except ValueError as exc:
             message = "; ".join(m for m in (message, f"no release time: {exc}") if m)

@@ -43,7 +43,8 @@ import pandas as pd
 
 from trackkit.columns import (COMPARISON_COLUMNS, MEASURED_PATH_COLUMNS, MESSAGE, RELEASE_COLUMNS,
                               RELEASE_PARAMETERS, SIMULATED_PATH_COLUMNS, STATUS, THROW, uncertainty_column)
-from trackkit.drone_path import REGISTRATION_WORK_WIDTH, DronePath, DroneTrackSettings, release_from_track
+from trackkit.drone_path import (REGISTRATION_WORK_WIDTH, DronePath, DroneTrackSettings, ShapeNuisance,
+                                  release_from_track)
 from trackkit.io import atomic_write_text
 from trackkit.manifest import cache_key, hash_files, jsonable, toolkit_version, write_manifest
 from trackkit.session import Session, Throw, load_session, select_throws
@@ -62,6 +63,8 @@ COMPARISON_EXTRA_COLUMNS: tuple[str, ...] = (
 _CACHE_FORMAT = 1
 _DRONE_YAW_FLOOR_DEG = 0.3  # systematic floor of the drone heading (registration, parallax)
 #: Uncertainty of hand-measured parameters without one: the study's measurement intervals (CSV units).
+#: rad/s per m/s: spin of a nominal throw (an advance ratio of the study's throws, ~5 rad/s per m/s)
+_NOMINAL_SPIN_PER_SPEED = 5.2
 _STUDY_INTERVALS = {"speed_mps": 0.6, "spin_radps": 2.0, "pitch_deg": 2.0, "roll_deg": 5.0, "nose_deg": 2.0,
                     "yaw_deg": 2.0}
 
@@ -552,7 +555,8 @@ def _nominal_heights(path: DronePath, throw: Throw, session: Session, disc, wind
     # launch angle is simulated once
     @functools.lru_cache(maxsize=None)
     def flight(pitch):
-        release = ReleaseParameters(speed=max(path.speed / math.cos(pitch), 1.0), spin=5.2 * max(path.speed, 1.0),
+        release = ReleaseParameters(speed=max(path.speed / math.cos(pitch), 1.0),
+                                    spin=_NOMINAL_SPIN_PER_SPEED * max(path.speed, 1.0),
                                     pitch=pitch, roll=math.radians(5.0), nose=0.0, yaw=path.heading,
                                     release_height=throw.release_height, spin_direction=spin_direction)
         return simulate(disc, release, wind)
@@ -569,6 +573,86 @@ def _nominal_heights(path: DronePath, throw: Throw, session: Session, disc, wind
     except Exception:  # a failed nominal simulation only loses the parallax correction
         return None
     return _parallax_heights(traj, path)
+
+
+def _shape_release(params: dict, throw: Throw, session: Session, release_xy, yaw: float) -> tuple[Any, str]:
+    """The release whose simulated early flight shapes the drone heading fit when the release is
+    incomplete: the measured speed, pitch, roll and nose with a nominal spin
+    (``_NOMINAL_SPIN_PER_SPEED`` times the speed) and ``yaw`` (deg) where the yaw is missing.
+
+    The spin barely changes the first second of the ground path (on the 20 sample throws the
+    heading fitted with the measured spin and with the true one differ by at most 0.02 deg), the
+    other four make its curvature; without one of them there is no shape (None, why).
+    """
+    from simcore import ReleaseParameters
+
+    needed = ("speed_mps", "pitch_deg", "roll_deg", "nose_deg")
+    missing = [n for n in needed if not np.isfinite(params[n].value)]
+    if missing or not np.isfinite(yaw):
+        return None, "no shape for the drone heading (missing " + ", ".join(missing or ["yaw"]) + ")"
+    spin = params["spin_radps"].value
+    notes = []
+    if not np.isfinite(spin):
+        spin = _NOMINAL_SPIN_PER_SPEED * params["speed_mps"].value
+        notes.append(f"nominal spin {spin:.0f} rad/s")
+    yaw_value = params["yaw_deg"].value if np.isfinite(params["yaw_deg"].value) else yaw
+    try:
+        release = ReleaseParameters.from_degrees(
+            speed=params["speed_mps"].value, spin=spin, pitch=params["pitch_deg"].value,
+            roll=params["roll_deg"].value, nose=params["nose_deg"].value, yaw=yaw_value,
+            release_height=throw.release_height, spin_direction=_spin_direction(session.handedness, session.style),
+            release_position=(float(release_xy[0]), float(release_xy[1])))
+    except ValueError as exc:
+        return None, f"no shape for the drone heading: {exc}"
+    return release, "; ".join(notes)
+
+
+#: the simulated release's inputs whose errors bend the early ground path sideways: the nose
+#: (the lift), the roll (the lift's horizontal part) and the wind's two horizontal components
+_SHAPE_NUISANCES = ("nose", "roll", "wind_x", "wind_y")
+
+
+def _shape_nuisance(disc, release, wind, trajectory, params: dict, throw: Throw) -> ShapeNuisance:
+    """How the simulated flight ``trajectory`` of ``release`` changes per 1 sigma of its nose,
+    roll and horizontal wind (central differences of simulations, on ``trajectory.t``).
+
+    The sigmas are the measured uncertainties of nose and roll (the study's intervals when not
+    measured) and, for each wind component, the session's wind speed uncertainty or its
+    direction uncertainty times the speed, whichever is larger: a throw's gust turns the wind as
+    well as changing its speed (the renderer's gusts turn it by up to 15 deg, far more than the
+    default 2 deg direction uncertainty says).
+    """
+    from simcore import simulate
+
+    def sigma_rad(column):
+        unc = params[column].uncertainty
+        return math.radians(unc if np.isfinite(unc) and unc > 0 else _STUDY_INTERVALS[column])
+
+    speed_unc, direction_unc = throw.wind_unc
+    wind_sigma = max(float(speed_unc), wind.speed * float(direction_unc))
+    vector = wind.speed * np.array([math.cos(wind.direction), math.sin(wind.direction)])
+
+    def turned(dv):
+        v = vector + dv
+        return replace(wind, speed=float(np.hypot(*v)), direction=float(math.atan2(v[1], v[0])))
+
+    cases = {
+        "nose": lambda sign: (replace(release, nose=release.nose + sign * sigma_rad("nose_deg")), wind),
+        "roll": lambda sign: (replace(release, roll=release.roll + sign * sigma_rad("roll_deg")), wind),
+        "wind_x": lambda sign: (release, turned(np.array([sign * wind_sigma, 0.0]))),
+        "wind_y": lambda sign: (release, turned(np.array([0.0, sign * wind_sigma]))),
+    }
+    t = trajectory.t
+    xy_columns, z_columns = [], []
+    for name in _SHAPE_NUISANCES:
+        ends = []
+        for sign in (1.0, -1.0):
+            flight = simulate(disc, *cases[name](sign))
+            ends.append(np.column_stack([np.interp(t, flight.t, flight.position[:, c]) for c in range(3)]))
+        change = (ends[0] - ends[1]) / 2.0
+        xy_columns.append(change[:, :2])
+        z_columns.append(change[:, 2])
+    return ShapeNuisance(xy=np.stack(xy_columns, axis=2), z=np.stack(z_columns, axis=1), names=_SHAPE_NUISANCES)
 
 
 def _parallax_heights(trajectory, path: DronePath) -> tuple[np.ndarray, np.ndarray]:
@@ -758,16 +842,35 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
         try:
             trajectory = simulate(disc, release, wind)
             for _ in range(iterations):
-                # the simulated early flight's shape (curvature, slowing) fixes the heading fit
+                # the simulated early flight's shape (curvature, slowing) fixes the heading fit;
+                # the release's nose, roll and the wind are fitted with it under their priors
                 path = path.with_height(ground.ground_map, _parallax_heights(trajectory, path),
                                         settings=settings.drone, release_height=throw.release_height,
-                                        shape=(trajectory.t, trajectory.position[:, :2], trajectory.release.yaw))
+                                        shape=(trajectory.t, trajectory.position[:, :2], trajectory.release.yaw),
+                                        nuisance=_shape_nuisance(disc, release, wind, trajectory, params, throw))
                 update_yaw(path.heading, path.heading_unc, "drone path heading aligned with the simulated flight")
                 release, sim_reason = _release_parameters(params, throw, session, release_xy)
                 trajectory = simulate(disc, release, wind)
         except Exception as exc:
             logger.exception("throw %s: simulation failed", throw.id)
             trajectory, sim_reason = None, f"simulation failed: {type(exc).__name__}: {exc}"
+    elif path is not None and (partial := _shape_release(params, throw, session, release_xy,
+                                                         math.degrees(path.heading)))[0] is not None:
+        # an incomplete release (no spin): no simulation is reported, but its measured part
+        # with a nominal spin shapes the heading fit and gives the parallax heights
+        shape_release, shape_note = partial
+        for _ in range(max(iterations, 1)):
+            shape_release = replace(shape_release, yaw=math.radians(params["yaw_deg"].value)
+                                    if np.isfinite(params["yaw_deg"].value) else path.heading)
+            flight = simulate(disc, shape_release, wind)
+            path = path.with_height(ground.ground_map, _parallax_heights(flight, path), settings=settings.drone,
+                                    release_height=throw.release_height,
+                                    shape=(flight.t, flight.position[:, :2], flight.release.yaw),
+                                    nuisance=_shape_nuisance(disc, shape_release, wind, flight, params, throw))
+            update_yaw(path.heading, path.heading_unc, "drone path heading aligned with a simulated flight"
+                       + (f" ({shape_note})" if shape_note else ""))
+        notes.append("drone heading and parallax from a simulated flight of the measured release"
+                     + (f" ({shape_note})" if shape_note else ""))
     elif path is not None:
         # no simulation of the measured release: a nominal throw with the drone's own speed and
         # heading gives the heights for the parallax correction (iterated like the real one)
