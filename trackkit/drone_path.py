@@ -135,7 +135,8 @@ class DroneTrackSettings:
         rad, model error added in quadrature to the aligned heading's fit uncertainty (the
         simulated shape's own error: wind, roll, nose; calibrated on the benchmark throws).
     shape_offset_sigma : float
-        m, prior sigma of a constant offset of the mapped detections from the disc, fitted with
+        m, prior sigma of a constant offset of the mapped detections from the disc across the
+        track (left of the initial heading), fitted with
         the shape alignment (:func:`release_from_shape`): the track's smooth errors (ground map,
         registration, parallax) do not show in the detections' scatter about the fit, yet an
         offset of the early track from the release point turns the heading. 0.05 m is of the
@@ -1533,8 +1534,9 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
     parameters (a linearised joint fit, its prior as extra residuals) and the heading's sigma
     is the marginal one: an error of the simulated release that the track cannot tell from a
     turn of the heading widens it instead of biasing it unseen. With ``offset_sigma``, a
-    constant offset ``o`` of the detections (field frame, prior ``N(0, offset_sigma^2)`` per
-    component) is fitted the same way: ``xy(t) = r0 + R(delta) (s(k (t - t_r)) - r0) + o``.
+    constant offset ``o n`` of the detections across the initial heading (``n`` its left
+    normal, prior ``o ~ N(0, offset_sigma^2)``; along the track an offset is a release time
+    shift) is fitted the same way: ``xy(t) = r0 + R(delta) (s(k (t - t_r)) - r0) + o n``.
 
     Parameters
     ----------
@@ -1558,7 +1560,7 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
         Field m per m of height of each point of ``xy`` (how its mapping moves with the disc's
         height); needed for ``nuisance.z`` to be used.
     offset_sigma : float, m
-        Prior sigma of a constant offset of the detections (0: none).
+        Prior sigma of a constant offset of the detections across the track (0: none).
 
     Returns
     -------
@@ -1585,7 +1587,8 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
         n_shape = nuisance.xy.shape[2]
     if not (math.isfinite(offset_sigma) and offset_sigma >= 0):
         raise ValueError(f"offset_sigma: expected a non-negative number of m, got {offset_sigma!r}")
-    n_offset = 2 if offset_sigma > 0 else 0
+    # across the track only: an offset along it is a shift of the release time
+    n_offset = 1 if offset_sigma > 0 else 0
     n_nuisance = n_shape + n_offset
     release_xy = np.asarray(release_xy, dtype=np.float64).reshape(2)
     valid = np.all(np.isfinite(xy), axis=1) & np.isfinite(t)
@@ -1617,7 +1620,7 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
         c, s = math.cos(delta), math.sin(delta)
         out = release_xy + np.column_stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]])
         if n_offset:
-            out = out + offset_sigma * params[3 + n_shape:]
+            out = out + (offset_sigma * params[-1]) * across
         return out
 
     def data_residual(params):
@@ -1634,6 +1637,7 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
         return np.concatenate([data_residual(params) / sigma, params[3:]])
 
     delta0 = (heading0 - heading_model + math.pi) % (2 * math.pi) - math.pi
+    across = np.array([-math.sin(heading0), math.cos(heading0)])  # left of the initial heading
     x0 = np.concatenate([[delta0, rt0, 0.0], np.zeros(n_nuisance)])
     # a nuisance beyond 4 sigma of its prior is not an error of the measured release
     lower = np.concatenate([[-math.pi / 6, t[0] - max_gap, math.log(0.6)], np.full(n_nuisance, -4.0)])
