@@ -18,7 +18,7 @@ from calibration.camera import Camera
 from calibration.drone import DroneGroundMap
 from calibration.synthetic import drifting_drone_cameras, grass_texture
 from simcore import ReleaseParameters, Wind, load_disc, simulate
-from trackkit.drone_path import (DroneTrackSettings, detect_blobs, release_from_shape, release_from_track,
+from trackkit.drone_path import (DroneTrackSettings, ShapeNuisance, detect_blobs, release_from_shape, release_from_track,
                                  residual_score, track_drone_path)
 
 W, H = 1280, 720
@@ -299,6 +299,47 @@ def test_release_from_shape_removes_the_curvature_bias():
         release_from_shape(t[:3], xy[:3], np.zeros(2), shape)
     with pytest.raises(ValueError, match="shape"):
         release_from_shape(t, xy, np.zeros(2), (shape[0][::-1], shape[1], 0.0))
+
+
+def test_release_from_shape_fits_the_nuisances_of_a_wrong_release():
+    # the shape simulated with the nose 3 deg off (the near cameras' error, 2 deg sigma): the
+    # plain alignment turns the heading by about 1 deg and claims a few hundredths of a degree;
+    # with the nose as a nuisance under its prior the heading is unbiased and its sigma honest
+    from dataclasses import replace
+
+    rng = np.random.default_rng(5)
+    disc, wind = load_disc("dd2"), Wind.from_degrees(3.0, 40.0)
+    true_release = ReleaseParameters.from_degrees(speed=24.0, spin=130.0, pitch=8.0, roll=22.0, nose=3.0, yaw=-7.0)
+    truth = simulate(disc, true_release, wind)
+    shape_release = replace(true_release, nose=0.0, yaw=math.radians(-5.0))
+    flight = simulate(disc, shape_release, wind)
+    sigma = math.radians(2.0)
+    ends = [simulate(disc, replace(shape_release, nose=sign * sigma), wind) for sign in (1.0, -1.0)]
+    ends = [np.column_stack([np.interp(flight.t, f.t, f.position[:, c]) for c in range(3)]) for f in ends]
+    change = (ends[0] - ends[1]) / 2
+    nuisance = ShapeNuisance(xy=change[:, :2, None], z=change[:, 2:], names=("nose",))
+    shape = (flight.t, flight.position[:, :2], shape_release.yaw)
+    plain, joint = [], []
+    for _ in range(20):
+        t, xy = _early_track(truth, 4.2, rng, noise=0.03)
+        for out, kwargs in ((plain, {}), (joint, {"nuisance": nuisance})):
+            rt, _, heading, heading_unc, _ = release_from_shape(t, xy, np.zeros(2), shape, window=0.8, **kwargs)
+            out.append((math.degrees(heading) + 7.0, math.degrees(heading_unc), rt - 4.2))
+    plain, joint = np.array(plain), np.array(joint)
+    assert abs(plain[:, 0].mean()) > 0.7 and abs(plain[:, 0].mean()) > 10 * plain[:, 1].mean()
+    assert abs(joint[:, 0].mean()) < 0.2
+    assert 0.5 < float(np.std(joint[:, 0])) / joint[:, 1].mean() < 2.0
+    assert np.all(np.abs(joint[:, 0]) < 3 * joint[:, 1])
+    assert np.all(np.abs(joint[:, 2]) < 0.01)
+    # a constant offset of the detections across the track widens the heading's sigma
+    t, xy = _early_track(truth, 4.2, rng, noise=0.03)
+    without = release_from_shape(t, xy, np.zeros(2), shape, window=0.8, nuisance=nuisance)[3]
+    with_offset = release_from_shape(t, xy, np.zeros(2), shape, window=0.8, nuisance=nuisance, offset_sigma=0.05)[3]
+    assert with_offset > without
+    with pytest.raises(ValueError, match="nuisance"):
+        release_from_shape(t, xy, np.zeros(2), (flight.t[:-1], flight.position[:-1, :2], 0.0), nuisance=nuisance)
+    with pytest.raises(ValueError, match="ShapeNuisance.z"):
+        ShapeNuisance(xy=change[:, :2, None], z=change[:-1, 2:])
 
 
 def _check_path(path, truth, release_time, *, rms_max, landing_max, yaw_max_deg):

@@ -200,3 +200,36 @@ def test_jobs_process_throws_in_worker_processes_with_the_same_results(tracker_s
     workers = {t.timings.get("pid") for t in parallel.throws}
     assert os.getpid() not in workers and None not in workers
     assert {t.timings.get("pid") for t in serial.throws} == {os.getpid()}
+
+
+def test_shape_release_fills_a_missing_spin_and_nuisances_follow_the_release():
+    # a release measured but for its spin still shapes the drone heading fit (nominal spin);
+    # without the nose there is no shape. The nuisance columns are the simulated path's change
+    # per 1 sigma of nose, roll and the two wind components
+    from types import SimpleNamespace
+
+    from trackkit.pipeline import _NOMINAL_SPIN_PER_SPEED, _Parameter, _shape_nuisance, _shape_release
+
+    measured = {"speed_mps": 22.0, "pitch_deg": 11.0, "roll_deg": 12.0, "nose_deg": 1.0, "yaw_deg": float("nan"),
+                "spin_radps": float("nan")}
+    params = {name: _Parameter(value, 1.5) for name, value in measured.items()}
+    throw = SimpleNamespace(release_height=1.5, wind_unc=(1.0, math.radians(2.0)))
+    session = SimpleNamespace(handedness="right", style="backhand")
+    release, note = _shape_release(params, throw, session, np.zeros(2), -6.0)
+    assert release.spin == pytest.approx(_NOMINAL_SPIN_PER_SPEED * 22.0)
+    assert math.degrees(release.yaw) == pytest.approx(-6.0) and math.degrees(release.nose) == pytest.approx(1.0)
+    assert "nominal spin" in note
+    params_no_nose = dict(params, nose_deg=_Parameter())
+    none, why = _shape_release(params_no_nose, throw, session, np.zeros(2), -6.0)
+    assert none is None and "nose_deg" in why
+
+    disc, wind = load_disc("dd2"), Wind.from_degrees(*WIND)
+    flight = simulate(disc, release, wind)
+    nuisance = _shape_nuisance(disc, release, wind, flight, params, throw)
+    assert nuisance.names == ("nose", "roll", "wind_x", "wind_y")
+    assert nuisance.xy.shape == (len(flight.t), 2, 4) and nuisance.z.shape == (len(flight.t), 4)
+    early = flight.t <= 0.8
+    # each input moves the early path (cm to dm at 0.8 s), none is degenerate
+    moved = np.linalg.norm(nuisance.xy[early][-1], axis=0)
+    assert np.all(moved > 0.005) and np.all(moved < 2.0)
+    assert np.allclose(nuisance.xy[0], 0.0, atol=1e-9)

@@ -142,7 +142,10 @@ class DroneTrackSettings:
         offset of the early track from the release point turns the heading. 0.05 m is of the
         order of the tracker's path error against the truth with true heights (0.08 m RMS over
         whole flights, ``bench_drone.py``); 0.03-0.08 m gave the same heading errors on the
-        benchmark throws (docs/process.md). 0 leaves the offset out.
+        benchmark throws (docs/process.md). Used with a shape's nuisances only: they would bend
+        the shape to follow such an offset, while with the exact shape the offset alone made the
+        heading worse (``bench_drone.py`` ``release_shape``: 0.170 -> 0.211 deg mean). 0 leaves
+        the offset out.
     smooth_window : int
         Frames of the local quadratic smoother of the mapped path (odd; 1 = no smoothing).
     max_fill : int
@@ -1718,7 +1721,7 @@ def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings:
                     path.pts, np.where(found[:, None], xy, np.nan), path.release_point, shape,
                     window=settings.shape_window, max_gap=settings.max_release_gap,
                     start=(release_time, heading), nuisance=nuisance, parallax=parallax,
-                    offset_sigma=settings.shape_offset_sigma)
+                    offset_sigma=settings.shape_offset_sigma if nuisance is not None else 0.0)
                 heading_unc = math.hypot(heading_unc, settings.shape_heading_floor)
         except ValueError as exc:
             message = "; ".join(m for m in (message, f"no release time: {exc}") if m)

@@ -62,9 +62,9 @@ COMPARISON_EXTRA_COLUMNS: tuple[str, ...] = (
 )
 _CACHE_FORMAT = 1
 _DRONE_YAW_FLOOR_DEG = 0.3  # systematic floor of the drone heading (registration, parallax)
-#: Uncertainty of hand-measured parameters without one: the study's measurement intervals (CSV units).
 #: rad/s per m/s: spin of a nominal throw (an advance ratio of the study's throws, ~5 rad/s per m/s)
 _NOMINAL_SPIN_PER_SPEED = 5.2
+#: Uncertainty of hand-measured parameters without one: the study's measurement intervals (CSV units).
 _STUDY_INTERVALS = {"speed_mps": 0.6, "spin_radps": 2.0, "pitch_deg": 2.0, "roll_deg": 5.0, "nose_deg": 2.0,
                     "yaw_deg": 2.0}
 
@@ -859,18 +859,22 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
         # an incomplete release (no spin): no simulation is reported, but its measured part
         # with a nominal spin shapes the heading fit and gives the parallax heights
         shape_release, shape_note = partial
-        for _ in range(max(iterations, 1)):
-            shape_release = replace(shape_release, yaw=math.radians(params["yaw_deg"].value)
-                                    if np.isfinite(params["yaw_deg"].value) else path.heading)
-            flight = simulate(disc, shape_release, wind)
-            path = path.with_height(ground.ground_map, _parallax_heights(flight, path), settings=settings.drone,
-                                    release_height=throw.release_height,
-                                    shape=(flight.t, flight.position[:, :2], flight.release.yaw),
-                                    nuisance=_shape_nuisance(disc, shape_release, wind, flight, params, throw))
-            update_yaw(path.heading, path.heading_unc, "drone path heading aligned with a simulated flight"
-                       + (f" ({shape_note})" if shape_note else ""))
-        notes.append("drone heading and parallax from a simulated flight of the measured release"
-                     + (f" ({shape_note})" if shape_note else ""))
+        label = "drone path heading aligned with a simulated flight" + (f" ({shape_note})" if shape_note else "")
+        try:
+            for _ in range(max(iterations, 1)):
+                shape_release = replace(shape_release, yaw=math.radians(params["yaw_deg"].value)
+                                        if np.isfinite(params["yaw_deg"].value) else path.heading)
+                flight = simulate(disc, shape_release, wind)
+                path = path.with_height(ground.ground_map, _parallax_heights(flight, path), settings=settings.drone,
+                                        release_height=throw.release_height,
+                                        shape=(flight.t, flight.position[:, :2], flight.release.yaw),
+                                        nuisance=_shape_nuisance(disc, shape_release, wind, flight, params, throw))
+                update_yaw(path.heading, path.heading_unc, label)
+            notes.append("drone heading and parallax from a simulated flight of the measured release"
+                         + (f" ({shape_note})" if shape_note else ""))
+        except Exception as exc:  # a failed shape simulation only loses the shape (the path keeps its last fit)
+            logger.warning("throw %s: shape simulation of the incomplete release failed: %s", throw.id, exc)
+            notes.append(f"drone heading without a simulated shape ({type(exc).__name__}: {exc})")
     elif path is not None:
         # no simulation of the measured release: a nominal throw with the drone's own speed and
         # heading gives the heights for the parallax correction (iterated like the real one)
