@@ -16,7 +16,9 @@ from aligning a simulation of the release with the early track
 (:func:`trackkit.drone_path.release_from_shape`). The release simulated there is the throw's
 true release except the yaw (the drone's own quadratic heading) under the session's *measured*
 wind (not the throw's true wind), so the shape carries the wind error but not the near cameras'
-errors (docs/process.md gives the sensitivity to those). Errors: path RMS against the true path
+errors, and it is fitted without the nuisance parameters the pipeline gives it (the measured
+release's nose and roll, the wind, the track offset: ``trackkit.pipeline._shape_nuisance``); their
+effect is measured through the whole pipeline (``bench_process.py``, docs/process.md). Errors: path RMS against the true path
 at the same time since release (each on its own release-time estimate), landing point, initial
 heading (yaw, with its 1-sigma ``yaw_unc_deg``) and release time. A throw whose landing the tracker
 did not see (``landed`` False: lost or left the image) has ``landing_m`` null and counts in
