@@ -34,10 +34,13 @@ def test_process_rendered_session(rendered, tmp_path, capsys):
     out = tmp_path / "out"
     code = main(["process", str(rendered), "--out", str(out), "--samples", "50", "--no-recording"])
     printed = capsys.readouterr().out
-    assert code in (0, 1) and str(out) in printed and "release.csv" in printed
+    assert str(out) in printed and "release.csv" in printed
     release = pd.read_csv(out / "release.csv", dtype={"throw": str})
     comparison = pd.read_csv(out / "comparison.csv", dtype={"throw": str})
     assert list(release["throw"]) == ["01"] and list(comparison["throw"]) == ["01"]
+    # the tiny near cameras cannot be calibrated: the release is not measured, so the run says
+    # that something could not be measured (exit 1), and the row says so
+    assert code == 1 and release.loc[0, "status"] != "ok"
     # every missing value says why
     for column in ("speed_mps", "roll_deg", "spin_radps"):
         if math.isnan(release.loc[0, column]):

@@ -18,7 +18,7 @@ import pytest
 from calibration.files import load_cameras
 from trackkit.estimators.motion import GRAVITY, CameraTrackData
 from trackkit.recording import RecordingSettings
-from trackkit.release import (MAX_NORMALIZED_RMS, PLAUSIBLE, REVIEW_KEEP, _gated_motion, _implausible_motion,
+from trackkit.release import (MAX_NORMALIZED_RMS, REVIEW_KEEP, _gated_motion, _implausible_motion,
                               measure_release)
 from trackkit.video import ReviewFrames, probe, read_frames
 
@@ -108,7 +108,6 @@ def test_physically_implausible_motion_is_a_reason(speed, height, expect):
     values = np.array([speed, math.radians(10.0), 0.0])
     reason = _implausible_motion(Fit, values)
     assert (expect in reason) if expect else reason == ""
-    assert PLAUSIBLE["speed_mps"] == (5.0, 40.0)
 
 
 # ----------------------------------------------------------------------------- bad inputs
@@ -191,8 +190,8 @@ def test_backwards_timestamps_name_the_file(broken_throws):
     assert str(c / "ground.mp4") in status and "timestamp" in status
     assert m.cameras["side"].status == "ok"
     speed = m.parameters["speed_mps"]
-    # one camera fewer: a wider but honest uncertainty (truth 17.664 m/s)
-    assert speed.ok and abs(speed.value - 17.664) <= speed.uncertainty
+    # truth 17.664 m/s; one camera fewer: a wider but honest uncertainty (2.0 m/s when measured), not an unbounded one
+    assert speed.ok and abs(speed.value - 17.664) <= speed.uncertainty < 2.5, (speed.value, speed.uncertainty)
 
 
 def test_overlays_for_the_review(broken_throws):

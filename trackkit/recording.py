@@ -270,19 +270,17 @@ class _Copy:
 def _window(camera: CameraReview, review: ThrowReview, settings: RecordingSettings) -> tuple[float | None, float | None]:
     """Stretch of the source clock to copy, s (None: from the start / to the end)."""
     release = camera.release_time
-    if not math.isfinite(release):
-        if camera.role == "drone":
-            return None, None          # no path: the whole clip shows why
+    if camera.role != "drone":
         return settings.near_copy_window(release)
-    if camera.role == "drone":
-        flight = 0.0
-        if review.simulated is not None:
-            flight = review.simulated.flight_time
-        if review.measured_t is not None and len(review.measured_t):
-            flight = max(flight, float(np.nanmax(review.measured_t)))
-        start, stop = release - settings.drone_margin[0], release + flight + settings.drone_margin[1]
-        return max(0.0, start), stop
-    return settings.near_copy_window(release)
+    if not math.isfinite(release):
+        return None, None  # no path: the whole clip shows why
+    flight = 0.0
+    if review.simulated is not None:
+        flight = review.simulated.flight_time
+    if review.measured_t is not None and len(review.measured_t):
+        flight = max(flight, float(np.nanmax(review.measured_t)))
+    start, stop = release - settings.drone_margin[0], release + flight + settings.drone_margin[1]
+    return max(0.0, start), stop
 
 
 def _make_copy(camera: CameraReview, review: ThrowReview, settings: RecordingSettings, folder: Path) -> _Copy:
