@@ -1245,7 +1245,9 @@ class VideoWriter:
             Same size for every frame. A decoded ``av.VideoFrame`` (e.g. from
             ``read_frames(..., raw=True)`` or a ``tap``) is scaled and converted to yuv420p
             straight from its own pixel format, without a round trip through a BGR array
-            (the cheap way to make a downscaled copy of footage being decoded anyway).
+            (the cheap way to make a downscaled copy of footage being decoded anyway). A frame
+            already yuv420p at the output size is encoded as it is, without a copy: its
+            ``pts``, ``time_base`` and ``pict_type`` are set to this writer's.
         pts : float or Fraction, optional
             Presentation time in seconds (before adding `start_time`); strictly increasing.
             Give it for every frame (VFR, dropped frames) or for none (constant rate).
@@ -1291,8 +1293,8 @@ class VideoWriter:
                                                 format="gray" if image.ndim == 2 else "bgr24")
         frame = source.reformat(width=self._out_size[0], height=self._out_size[1],
                                 format="yuv420p", interpolation="AREA")
-        if frame is image:  # same size and format: PyAV hands back the caller's frame
-            frame = av.VideoFrame.from_ndarray(image.to_ndarray(), format="yuv420p")
+        # (same size and format: PyAV hands back the caller's frame itself, encoded without a
+        # copy; its timing and picture type below are the encoder's input, its pixels untouched)
         # a decoded picture keeps its type (I/P/B), which encoders take as a forced frame type
         frame.pict_type = av.video.frame.PictureType.NONE
         frame.pts = ticks
