@@ -12,11 +12,12 @@ Renders a synthetic throw at realistic footage sizes (three near cameras at 240 
 * ``recording_cold``: :func:`trackkit.recording.write_throw_recording` from the source videos
   alone: it decodes the stretch around the release again and encodes the AV1 review copies,
   then logs overlays, the 3D field, series, documents and the blueprint;
-* ``recording_pipeline``: what ``trackkit process`` pays: the near cameras' copies transcoded
-  from their sources (``near_transcode``: decoding again, in background threads in the
-  pipeline), the drone copy encoded from the frames its single pass decodes anyway
-  (``drone_tee_encode``, timed here on frames held in memory), and the recording step itself,
-  which logs the ready copies (``recording_log``).
+* ``recording_pipeline``: what ``trackkit process`` pays: each camera's pictures teed into a
+  :class:`trackkit.video.ReviewFrames` while a pass decodes the footage anyway (``*_tee_s``: the
+  decode with the tap minus the decode without it, so the downscale of every passing frame) and
+  the copy encoded from them (``*_encode_s``), and the recording step itself, which logs the
+  ready copies (``recording_log``). ``near_transcode_s`` is what a copy transcoded from its
+  source would cost instead (decoding the stretch again).
 
 Prints one JSON object: ``ratio_*`` = cost / processing (target <= 0.20) and
 ``*_to_decode`` = cost / decode (the recording should stay well under 0.20 of it, as the
@@ -43,7 +44,7 @@ import simcore  # noqa: E402
 from bench_process import decode_seconds  # noqa: E402
 from test_recording_support import synthetic_review  # noqa: E402
 from trackkit import recording  # noqa: E402
-from trackkit.video import VideoWriter, probe, read_frames, transcode_review_copy  # noqa: E402
+from trackkit.video import ReviewFrames, probe, read_frames, transcode_review_copy  # noqa: E402
 
 
 def processing_seconds(review) -> float:
@@ -78,22 +79,36 @@ def near_transcode_seconds(review, folder: Path, settings: recording.RecordingSe
     return seconds
 
 
-def drone_tee_seconds(review, folder: Path, settings: recording.RecordingSettings) -> float:
-    """The drone copy encoded from decoded frames held in memory (as the teeing drone pass does)."""
-    camera = review.cameras["drone"]
-    source = probe(camera.video)
-    flight = review.simulated.flight_time
-    start = max(0.0, camera.release_time - settings.drone_margin[0])
-    stop = camera.release_time + flight + settings.drone_margin[1]
-    with read_frames(camera.video, start=start, stop=stop, raw=True) as frames:
-        held = [(frame.pts, frame.image) for frame in frames]
+def _decode(video, start=None, stop=None, tap=None) -> float:
     started = time.perf_counter()
-    with VideoWriter(folder / f"{review.throw}_drone_review.mp4", source.fps or 30, codec="av1", crf=settings.crf,
-                     preset=settings.preset, max_width=settings.drone_max_width,
-                     time_base=source.time_base) as writer:
-        for pts, image in held:
-            writer.write(image, pts=pts)
+    with read_frames(video, start=start, stop=stop, raw=True, tap=tap) as frames:
+        for _ in frames:
+            pass
     return time.perf_counter() - started
+
+
+def tee_seconds(review, folder: Path, settings: recording.RecordingSettings) -> dict[str, dict[str, float]]:
+    """Per camera: the tap's cost on a decode of the footage the pipeline's pass decodes (the
+    near cameras' whole video, the drone's stretch) and the copy's encoding from the kept frames."""
+    out = {}
+    for role, camera in review.cameras.items():
+        if camera.video is None:
+            continue
+        if role == "drone":
+            start = max(0.0, camera.release_time - settings.drone_margin[0])
+            stop = camera.release_time + review.simulated.flight_time + settings.drone_margin[1]
+            frames = ReviewFrames(camera.video, settings.drone_max_width, interpolation="AREA")
+            decode_range, copy_range = (start, stop), (None, None)
+        else:
+            frames = ReviewFrames(camera.video, settings.near_max_width)
+            decode_range, copy_range = (None, None), settings.near_copy_window(camera.release_time)
+        plain = _decode(camera.video, *decode_range)
+        teed = _decode(camera.video, *decode_range, tap=frames)
+        started = time.perf_counter()
+        frames.write(folder / f"{review.throw}_{role}_review.mp4", start=copy_range[0], stop=copy_range[1],
+                     crf=settings.crf, preset=settings.preset)
+        out[role] = {"tee_s": max(0.0, teed - plain), "encode_s": time.perf_counter() - started}
+    return out
 
 
 def main() -> None:
@@ -125,13 +140,15 @@ def main() -> None:
         copies.mkdir()
         near_runs = [near_transcode_seconds(review, copies, settings) for _ in range(args.repeat)]
         near = min(near_runs, key=lambda runs: sum(runs.values()))
-        tee = min(drone_tee_seconds(review, copies, settings) for _ in range(args.repeat))
+        tee_runs = [tee_seconds(review, copies, settings) for _ in range(args.repeat)]
+        tee = {role: {k: min(run[role][k] for run in tee_runs) for k in ("tee_s", "encode_s")}
+               for role in tee_runs[0]}
         ready = dataclasses.replace(review, cameras={
             role: dataclasses.replace(c, review_video=copies / f"{review.throw}_{role}_review.mp4")
             for role, c in review.cameras.items() if c.video is not None})
         logged = min(recording.write_throw_recording(ready, folder / f"ready_{i}.rrd").seconds
                      for i in range(args.repeat))
-        pipeline = sum(near.values()) + tee + logged
+        pipeline = sum(v["tee_s"] + v["encode_s"] for v in tee.values()) + logged
         footage = {}
         for role, c in review.cameras.items():
             if c.video is not None:
@@ -149,7 +166,7 @@ def main() -> None:
             "recording_cold_s": round(min(cold), 3),
             "recording_cold_runs_s": [round(v, 3) for v in cold],
             "near_transcode_s": {k: round(v, 3) for k, v in near.items()},
-            "drone_tee_encode_s": round(tee, 3),
+            "tee_and_encode_s": {role: {k: round(x, 3) for k, x in v.items()} for role, v in tee.items()},
             "recording_log_s": round(logged, 3),
             "recording_pipeline_s": round(pipeline, 3),
             "ratio_cold": round(min(cold) / processing, 3),
