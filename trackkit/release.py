@@ -40,7 +40,8 @@ from numpy.typing import NDArray
 import simcore
 from trackkit.columns import MESSAGE, RELEASE_PARAMETERS, STATUS, THROW, uncertainty_column
 from trackkit.estimators.attitude import AttitudeData, fit_attitude, normal_rotations
-from trackkit.estimators.geometry import plane_basis, roll_nose_from_normal, silhouette_centroid_offsets
+from trackkit.estimators.geometry import (plane_basis, roll_nose_from_normal, silhouette_centroid_offsets,
+                                         silhouette_projection_correction)
 from trackkit.estimators.motion import CameraTrackData, apparent_major, fit_motion
 from trackkit.estimators.spin import fit_spin, line_angles
 from trackkit.estimators.tracking import DiscObservations, measure_disc, search_flight
@@ -514,8 +515,14 @@ def _precession_refit(data, times, attitude, values, spin_rate, spin_direction, 
         release = _fitted_release(values, spin_rate, current, height, spin_direction, "precession correction")
         if release is None:
             return current
-        corrected = [dataclasses.replace(d, rotations=normal_rotations(disc, release, t, wind))
-                     for d, t in zip(data, times)]
+        corrected = []
+        for d, t in zip(data, times):
+            rotations = normal_rotations(disc, release, t, wind)
+            # the lens's second-order terms across the disc, at the previous solution's normals
+            normals = np.einsum("nij,j->ni", rotations, current.normal)
+            corrected.append(dataclasses.replace(
+                d, rotations=rotations,
+                correction=silhouette_projection_correction(d.camera, d.positions, normals, diameter)))
         fit = _plausible_attitude(fit_attitude(corrected, values[1], values[2], diameter=diameter,
                                                starts=((current.roll, current.nose),)))
         if not fit.ok:

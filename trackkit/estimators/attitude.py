@@ -61,6 +61,10 @@ class AttitudeData:
         Per detection, the rotation taking the disc's top normal at release to its normal at the
         detection's time (the attitude changes after release: precession, :func:`normal_rotations`);
         None = the normal at release for every detection.
+    correction : ndarray, shape (N, 2, 2), optional
+        Pixels^2, added to the linearised predicted covariance of every candidate normal: the
+        exact projected outline's covariance minus the linearised one at a nearby attitude
+        (:func:`.geometry.silhouette_projection_correction`); None = no correction.
     """
 
     camera: object
@@ -69,6 +73,13 @@ class AttitudeData:
     covariance: NDArray[np.float64]
     scale: float = 1.0
     rotations: NDArray[np.float64] | None = None
+    correction: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        n = len(self.positions)
+        if self.correction is not None and np.shape(self.correction) != (n, 2, 2):
+            raise ValueError(f"AttitudeData.correction: expected shape ({n}, 2, 2) (one per detection), "
+                             f"got {np.shape(self.correction)}")
 
 
 @dataclass(frozen=True)
@@ -144,7 +155,11 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
                               else d.rotations for d in data])
     velocity = np.concatenate([d.velocity_px for d in data])
     covariance = np.concatenate([d.covariance for d in data])
-    measured = _packed(covariance)
+    # the model is linearised covariance + correction: subtracting the correction from the
+    # measurement is the same residual and keeps the silhouette cache per (roll, nose)
+    correction = np.concatenate([np.zeros((len(d.positions), 2, 2)) if d.correction is None else d.correction
+                                 for d in data])
+    measured = _packed(covariance - correction)
     scales = np.array([d.scale for d in data], dtype=float)
     scale = scales[cam]
     # measured covariance noise: boundary noise (~0.15 working px) times the blob size
@@ -262,7 +277,8 @@ def fit_attitude(data: list[AttitudeData], pitch: float, yaw: float, *, diameter
             masks = np.split(keep, np.cumsum(sizes)[:-1])
             kept = [dataclasses.replace(d, positions=d.positions[m], velocity_px=d.velocity_px[m],
                                         covariance=d.covariance[m],
-                                        rotations=None if d.rotations is None else d.rotations[m])
+                                        rotations=None if d.rotations is None else d.rotations[m],
+                                        correction=None if d.correction is None else d.correction[m])
                     for d, m in zip(data, masks)]
             rejected = {d.camera.name: int((~m).sum()) for d, m in zip(data, masks) if not m.all()}
             log.info("attitude: detections left out as outliers of the silhouette fit: %s", rejected)

@@ -9,7 +9,9 @@ moments with the moments of the *predicted silhouette* of the real shape:
 1. the disc's convex outline in 3D, ``outline_offsets``: the profile's convex hull revolved;
 2. linearised projection at the disc centre, ``projection_jacobian``: pixel offsets
    ``du = J @ dX`` (2x3, pixels per metre, perspective and lens distortion included; the disc is
-   small against its distance, so the second-order terms are below 0.1 px);
+   small against its distance, so the second-order terms are below 0.1 px, but on the ground
+   camera's fisheye they make the ellipse ~0.03 px too elongated, worth 0.3 deg of nose:
+   ``silhouette_projection_correction`` gives the exact outline's difference for the fit);
 3. the silhouette polygon = convex hull of ``J @ offsets``; its area moments
    (``silhouette_moments``) are what a segmentation mask measures.
 
@@ -33,6 +35,7 @@ __all__ = [
     "projection_jacobian",
     "silhouette_moments",
     "silhouette_centroid_offsets",
+    "silhouette_projection_correction",
     "profile_rings",
     "moments_to_ellipse",
     "plane_basis",
@@ -185,15 +188,42 @@ def silhouette_moments(jacobians: NDArray[np.float64], normals: NDArray[np.float
 
 
 
+def _projected_outlines(camera, positions, normals, diameter: float, azimuths: int):
+    """Centroid offsets and covariances of the disc's outline projected through the full lens model.
+
+    Returns ``(offset (N, 2), covariance (N, 2, 2))`` in pixels / pixels^2; NaN where the outline
+    does not project.
+    """
+    pos = np.asarray(positions, dtype=float).reshape(-1, 3)
+    normals = np.broadcast_to(np.asarray(normals, dtype=float), pos.shape)
+    offsets = outline_offsets(diameter, azimuths)  # (K, 3) disc frame
+    basis = plane_basis(normals)  # (N, 3, 3)
+    points = pos[:, None, :] + np.einsum("kj,nji->nki", offsets, basis)
+    px = camera.project(points.reshape(-1, 3)).reshape(pos.shape[0], -1, 2)
+    centre = camera.project(pos)
+    out = np.full((pos.shape[0], 2), np.nan)
+    cov = np.full((pos.shape[0], 2, 2), np.nan)
+    for i in range(pos.shape[0]):
+        rel = px[i] - centre[i]
+        if not np.all(np.isfinite(rel)):
+            continue
+        hull = cv2.convexHull(rel.astype(np.float32), returnPoints=False).reshape(-1)
+        # the hull's vertices in float64, counter-clockwise or not: polygon_moments divides by
+        # the signed area
+        c, m = polygon_moments(rel[hull][None])
+        out[i], cov[i] = c[0], m[0]
+    return out, cov
+
+
 def silhouette_centroid_offsets(camera, positions: NDArray[np.float64], normals: NDArray[np.float64],
                                 diameter: float, azimuths: int = 96) -> NDArray[np.float64]:
     """Silhouette centroid minus the projected disc centre, through the full lens model.
 
-    The linearised projection (:func:`silhouette_moments`) gets the silhouette's shape right to
-    ~0.03 px but not its centroid where the lens bends the image across the disc: the ground
-    camera's fisheye sees the disc 40-65 deg off axis at 1-2 m, and there the centroid of the
-    disc's image lies 0.5-1 px from the image of its centre (0.1-0.2 px linearised), drifting as
-    the disc flies away. Motion fits on centroids need this offset.
+    The linearised projection (:func:`silhouette_moments`) gets the silhouette's centroid wrong
+    where the lens bends the image across the disc: the ground camera's fisheye sees the disc
+    40-65 deg off axis at 1-2 m, and there the centroid of the disc's image lies 0.5-1 px from
+    the image of its centre (0.1-0.2 px linearised), drifting as the disc flies away. Motion fits
+    on centroids need this offset.
 
     Parameters
     ----------
@@ -211,23 +241,46 @@ def silhouette_centroid_offsets(camera, positions: NDArray[np.float64], normals:
     -------
     ndarray, shape (N, 2), pixels (NaN where the outline does not project)
     """
+    return _projected_outlines(camera, positions, normals, diameter, azimuths)[0]
+
+
+def silhouette_projection_correction(camera, positions: NDArray[np.float64], normals: NDArray[np.float64],
+                                     diameter: float, azimuths: int = 192,
+                                     directions: int = 96) -> NDArray[np.float64]:
+    """Covariance of the silhouette through the full lens model minus the linearised one.
+
+    :func:`silhouette_moments` projects the outline through the lens linearised at the disc
+    centre. On the ground camera's fisheye (disc 40-65 deg off axis, 1-2 m away) the second-order
+    terms leave the predicted ellipse's long semi-axis ~0.03 px long and the short one ~0.02 px
+    short against the exact projected outline: small, but a ground-only attitude fit turns the
+    difference into a nose 0.3 deg low (sample_104/02, 105/04 with every input from the render
+    truth). The correction varies slowly with the normal, so the attitude fit adds it, evaluated
+    at a nearby solution, to the linearised moments of every candidate normal.
+
+    Parameters
+    ----------
+    camera : calibration.Camera
+    positions : ndarray, shape (N, 3), field m
+        Disc centres.
+    normals : ndarray, shape (N, 3) or (3,)
+        Disc top normals (unit), field frame.
+    diameter : float
+        m.
+    azimuths : int
+        Outline samples around the axis for the exact projection.
+    directions : int
+        Support directions of the linearised outline (as the attitude fit evaluates it).
+
+    Returns
+    -------
+    ndarray, shape (N, 2, 2), pixels^2 (zero where the outline does not project)
+    """
     pos = np.asarray(positions, dtype=float).reshape(-1, 3)
-    normals = np.broadcast_to(np.asarray(normals, dtype=float), pos.shape)
-    offsets = outline_offsets(diameter, azimuths)  # (K, 3) disc frame
-    basis = plane_basis(normals)  # (N, 3, 3)
-    points = pos[:, None, :] + np.einsum("kj,nji->nki", offsets, basis)
-    px = camera.project(points.reshape(-1, 3)).reshape(pos.shape[0], -1, 2)
-    centre = camera.project(pos)
-    out = np.full((pos.shape[0], 2), np.nan)
-    for i in range(pos.shape[0]):
-        rel = px[i] - centre[i]
-        if not np.all(np.isfinite(rel)):
-            continue
-        hull = cv2.convexHull(rel.astype(np.float32), returnPoints=False).reshape(-1)
-        # the hull's vertices in float64, counter-clockwise or not: polygon_moments divides by
-        # the signed area
-        out[i] = polygon_moments(rel[hull][None])[0][0]
-    return out
+    normals = np.ascontiguousarray(np.broadcast_to(np.asarray(normals, dtype=float), pos.shape))
+    _, exact = _projected_outlines(camera, pos, normals, diameter, azimuths)
+    _, linear = silhouette_moments(projection_jacobian(camera, pos), normals, diameter, directions)
+    out = exact - linear
+    return np.where(np.isfinite(out), out, 0.0)
 
 
 @numba.njit(cache=True, nogil=True)
