@@ -370,3 +370,39 @@ def test_search_weighs_candidate_tracks_by_the_image_speed_of_a_flying_disc():
     # a constant-velocity track's speed is its velocity's norm
     cands = [np.array([[10.0 + 3.0 * k, 5.0 - 4.0 * k, 50.0]]) for k in range(8)]
     assert _track_speed([(k, 0) for k in range(8)], cands, np.arange(8) / fps) == pytest.approx(5.0 * fps)
+
+
+def test_attitude_fit_with_the_projection_correction_recovers_exact_outline_silhouettes():
+    """Ground camera alone, silhouettes of the exact projected outline (full lens model, no
+    linearisation): the linearised model turns the lens's second-order terms into a nose error;
+    the correction, evaluated 1.5 deg away from the truth, removes it."""
+    from scipy.spatial import ConvexHull
+
+    from trackkit.estimators.geometry import outline_offsets, silhouette_projection_correction
+    cam = _rig()["ground"]
+    roll, nose, pitch, yaw = np.radians([12.0, 3.0, 6.0, 4.0])
+    normal = normal_from_release(roll, nose, pitch, yaw)
+    v = 24 * np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
+    pos = np.array([0.0, 0.0, 1.5]) + v * (np.arange(2, 16) / 240.0)[:, None]
+    dense = outline_offsets(0.211, 720) @ plane_basis(normal)
+    cov = []
+    for p in pos:
+        px = cam.project(p + dense) - cam.project(p[None])[0]
+        cov.append(polygon_moments(px[ConvexHull(px).vertices][None])[1][0])
+    cov = np.array(cov)
+    near = normal_from_release(roll + math.radians(1.5), nose - math.radians(1.5), pitch, yaw)
+    correction = silhouette_projection_correction(cam, pos, np.broadcast_to(near, pos.shape), 0.211)
+    errors = {}
+    for name, corr in (("linearised", None), ("corrected", correction)):
+        data = [AttitudeData(cam, pos, np.zeros((len(pos), 2)), cov, correction=corr)]
+        fit = fit_attitude(data, pitch, yaw, starts=((roll, nose),), robust=False)
+        assert fit.ok
+        errors[name] = (math.degrees(fit.roll - roll), math.degrees(fit.nose - nose))
+    assert abs(errors["linearised"][1]) > 0.08
+    assert abs(errors["corrected"][0]) < 0.02 and abs(errors["corrected"][1]) < 0.02
+
+
+def test_attitude_data_rejects_a_correction_of_the_wrong_shape():
+    cam = _rig()["ground"]
+    with pytest.raises(ValueError, match="correction"):
+        AttitudeData(cam, np.zeros((3, 3)), np.zeros((3, 2)), np.zeros((3, 2, 2)), correction=np.zeros((2, 2, 2)))

@@ -68,11 +68,11 @@ FIT_WINDOW = 0.15
 #: factor well above 2 (roll 3.4, spin 3.0) measures model errors the covariance does not carry.
 #: See docs/estimators.md.
 COVERAGE_FACTORS = {
-    "speed_mps": 2.08,
-    "pitch_deg": 2.81,
-    "nose_deg": 1.67,
-    "roll_deg": 3.38,
-    "yaw_deg": 1.68,
+    "speed_mps": 2.15,
+    "pitch_deg": 2.80,
+    "nose_deg": 1.69,
+    "roll_deg": 3.42,
+    "yaw_deg": 1.645,
     "spin_radps": 3.03,
     "spin_frames_per_rev": 3.02,
 }
@@ -83,7 +83,7 @@ COVERAGE_FACTORS = {
 #: pair giving the narrowest median reported uncertainty at 95 % training coverage
 #: (``bench_release.py --calibrate``); none where a floor did not narrow it (pitch, roll) and
 #: none for the spin (its floor would be relative).
-MODEL_ERROR_FLOORS = {"speed_mps": 0.067, "nose_deg": 1.022, "yaw_deg": 0.045}
+MODEL_ERROR_FLOORS = {"speed_mps": 0.060, "nose_deg": 0.928, "yaw_deg": 0.050}
 
 
 @dataclass(frozen=True)
