@@ -40,7 +40,8 @@ from numpy.typing import NDArray
 import simcore
 from trackkit.columns import MESSAGE, RELEASE_PARAMETERS, STATUS, THROW, uncertainty_column
 from trackkit.estimators.attitude import AttitudeData, fit_attitude, normal_rotations
-from trackkit.estimators.geometry import plane_basis, roll_nose_from_normal, silhouette_centroid_offsets
+from trackkit.estimators.geometry import (plane_basis, roll_nose_from_normal, silhouette_centroid_offsets,
+                                         silhouette_projection_correction)
 from trackkit.estimators.motion import CameraTrackData, apparent_major, fit_motion
 from trackkit.estimators.spin import fit_spin, line_angles
 from trackkit.estimators.tracking import DiscObservations, measure_disc, search_flight
@@ -67,11 +68,11 @@ FIT_WINDOW = 0.15
 #: factor well above 2 (roll 3.4, spin 3.0) measures model errors the covariance does not carry.
 #: See docs/estimators.md.
 COVERAGE_FACTORS = {
-    "speed_mps": 2.08,
-    "pitch_deg": 2.81,
-    "nose_deg": 1.67,
-    "roll_deg": 3.38,
-    "yaw_deg": 1.68,
+    "speed_mps": 2.15,
+    "pitch_deg": 2.80,
+    "nose_deg": 1.69,
+    "roll_deg": 3.42,
+    "yaw_deg": 1.645,
     "spin_radps": 3.03,
     "spin_frames_per_rev": 3.02,
 }
@@ -82,7 +83,7 @@ COVERAGE_FACTORS = {
 #: pair giving the narrowest median reported uncertainty at 95 % training coverage
 #: (``bench_release.py --calibrate``); none where a floor did not narrow it (pitch, roll) and
 #: none for the spin (its floor would be relative).
-MODEL_ERROR_FLOORS = {"speed_mps": 0.067, "nose_deg": 1.022, "yaw_deg": 0.045}
+MODEL_ERROR_FLOORS = {"speed_mps": 0.060, "nose_deg": 0.928, "yaw_deg": 0.050}
 
 
 @dataclass(frozen=True)
@@ -536,8 +537,14 @@ def _precession_refit(data, times, attitude, values, spin_rate, spin_direction, 
         release = _fitted_release(values, spin_rate, current, height, spin_direction, "precession correction")
         if release is None:
             return current
-        corrected = [dataclasses.replace(d, rotations=normal_rotations(disc, release, t, wind))
-                     for d, t in zip(data, times)]
+        corrected = []
+        for d, t in zip(data, times):
+            rotations = normal_rotations(disc, release, t, wind)
+            # the lens's second-order terms across the disc, at the previous solution's normals
+            normals = np.einsum("nij,j->ni", rotations, current.normal)
+            corrected.append(dataclasses.replace(
+                d, rotations=rotations,
+                correction=silhouette_projection_correction(d.camera, d.positions, normals, diameter)))
         fit = _plausible_attitude(fit_attitude(corrected, values[1], values[2], diameter=diameter,
                                                starts=((current.roll, current.nose),)))
         if not fit.ok:
