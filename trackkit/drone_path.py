@@ -932,6 +932,9 @@ class _DiscTracker:
         # the stationary candidates seen against them, and whether the flight track is lost
         self.anchor: dict[int, np.ndarray] = {}
         self.candidates: list[dict] = []
+        # every blob of the landing search since the last detection, (frame, pts, field xy at z = 0):
+        # a stationary candidate that the disc is seen moving on from is a compression ghost
+        self.corridor: list[tuple[int, float, np.ndarray]] = []
         self.lost = False
         self.note = ""
         self.done = False
@@ -984,6 +987,7 @@ class _DiscTracker:
                 if status == "found":
                     self.missed = 0
                     self.candidates = []
+                    self.corridor = []
                     self._set_anchor(k, image)
                     stop = _stopped(track, ground_map, settings)
                     if stop is not None:
@@ -1027,7 +1031,9 @@ class _DiscTracker:
         of the last detections (length: the last speed times the time since, +15 %; half-width
         ``landing_spread`` of the distance along it); one seen at the same ground point in
         ``landing_frames`` frames is the landed disc, and the first frame it was seen in is the
-        landing.
+        landing, unless the disc is seen moving on from it (:meth:`_moving_on`): a disc still in
+        flight leaves a stationary ghost where a keyframe (or another reference frame) caught it,
+        which the encoder copies into the following frames at a low bitrate.
         """
         settings, ground_map, track = self.settings, self.ground_map, self.track
         found = [(f, p, px) for f, p, px in track if px is not None]
@@ -1069,6 +1075,7 @@ class _DiscTracker:
             xy = ground_map.pixel_to_field(k, blob.centre[None], 0.0)[0]
             if np.linalg.norm(xy - self.release_xy) <= settings.thrower_radius:
                 continue
+            self.corridor.append((k, pts, xy))
             match = min(self.candidates, key=lambda c: float(np.linalg.norm(c["xy"] - xy)), default=None)
             if match is not None and np.linalg.norm(match["xy"] - xy) <= match_m and match["last"] != k:
                 match["points"].append(xy)
@@ -1080,14 +1087,24 @@ class _DiscTracker:
             seen.append(match)
         # a landed disc stays visible against the fixed background; a candidate missed twice is not it
         self.candidates = [c for c in self.candidates if k - c["last"] <= 2]
-        confirmed = [c for c in self.candidates if len(c["points"]) >= settings.landing_frames]
+        last_frame = found[-1][0]
+        last_xy = ground_map.pixel_to_field(last_frame, last_px[None], 0.0)[0]
+        confirmed = []
+        for c in self.candidates:
+            if len(c["points"]) < settings.landing_frames or c.get("ghost"):
+                continue
+            if self._moving_on(c, last_xy, match_m):
+                c["ghost"] = True  # kept (so its blobs match it) but never the landing
+                logger.debug("%s: stationary blob first seen at frame %d is a ghost: the disc moves on from it",
+                             self.label, c["first"])
+                continue
+            confirmed.append(c)
         if not confirmed:
             return False
         best = min(confirmed, key=lambda c: (c["first"], -len(c["points"])))
         first = best["first"]
-        last_frame = found[-1][0]
         # the last detection already on the landing spot: the disc stopped there
-        if np.linalg.norm(ground_map.pixel_to_field(last_frame, last_px[None], 0.0)[0] - best["xy"]) <= match_m:
+        if np.linalg.norm(last_xy - best["xy"]) <= match_m:
             first = last_frame
         index = next(i for i, (f, _, _) in enumerate(track) if f == first)
         pixel = ground_map.field_to_pixel(first, best["xy"][None])[0]
@@ -1102,6 +1119,37 @@ class _DiscTracker:
         self.landed = True
         self.done = True
         return True
+
+    def _moving_on(self, candidate: dict, last_xy: np.ndarray, match_m: float) -> bool:
+        """Whether the disc is seen moving on from a stationary landing ``candidate``.
+
+        In at least two frames after the candidate was first seen, a corridor blob lies farther
+        from the last detection ``last_xy`` (field m at z = 0) than the candidate, and the blobs'
+        mean velocities since the candidate's first frame agree within 25 % at a flight speed
+        (``min_speed``..``max_speed``, m/s on the ground): the disc flew on while a ghost of it
+        stayed behind. ``match_m`` (m) is the candidate's own extent. A landed disc has nothing
+        leaving it along the flight line; the thrower and other movers are outside the corridor
+        or not as fast.
+        """
+        settings = self.settings
+        origin, t0 = candidate["xy"], candidate["first_pts"]
+        reach = float(np.linalg.norm(origin - last_xy))
+        velocities: list[tuple[int, np.ndarray]] = []
+        for f, p, xy in self.corridor:
+            dt = p - t0
+            if f <= candidate["first"] or dt <= 0:
+                continue
+            step = xy - origin
+            distance = float(np.linalg.norm(step))
+            if distance <= match_m or float(np.linalg.norm(xy - last_xy)) <= reach:
+                continue
+            if settings.min_speed <= distance / dt <= settings.max_speed:
+                velocities.append((f, step / dt))
+        for i, (fa, va) in enumerate(velocities):
+            for fb, vb in velocities[i + 1:]:
+                if fb != fa and np.linalg.norm(va - vb) <= 0.25 * max(np.linalg.norm(va), np.linalg.norm(vb)):
+                    return True
+        return False
 
     def decoding_failed(self, exc: Exception) -> bool:
         """Note a decoding error; False when nothing was acquired (the clip is unreadable)."""
@@ -1127,6 +1175,11 @@ class _DiscTracker:
         pixels = np.array([px if px is not None else (np.nan, np.nan) for _, _, px in track], dtype=np.float64)
         found = np.isfinite(pixels[:, 0])
         is_weak = np.array([int(f) in weak for f in frames])
+        if landed and found[-1]:
+            # the landing was confirmed in later frames (stationary against a fixed background,
+            # or by the stop), so it is not a lone B-frame picture: judging it with the flight's
+            # B-frame detections would cut the path short of its landing yet keep it "landed"
+            is_weak[-1] = False
         weak_note = ""
         if (found & is_weak).any() and (found & ~is_weak).sum() >= 8:
             found, weak_note = _judge_weak(pts, pixels, found, is_weak)
@@ -1142,6 +1195,10 @@ class _DiscTracker:
             found = cleaned
         # the path ends at its last kept detection (a rejected one is not where the disc was lost)
         end = int(np.flatnonzero(found)[-1]) + 1 if found.any() else len(found)
+        if landed and end < len(found):
+            # the landing detection itself was dropped: the path's end is not where it landed
+            landed = False
+            self.end_reason = self.end_reason or f"landing at frame {int(frames[-1])} dropped as inconsistent"
         frames, pts, pixels, found = frames[:end], pts[:end], pixels[:end], found[:end]
         if landed:
             message = self.note
