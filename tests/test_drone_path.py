@@ -18,7 +18,7 @@ from calibration.camera import Camera
 from calibration.drone import DroneGroundMap
 from calibration.synthetic import drifting_drone_cameras, grass_texture
 from simcore import ReleaseParameters, Wind, load_disc, simulate
-from trackkit.drone_path import (DroneTrackSettings, ShapeNuisance, detect_blobs, release_from_shape, release_from_track,
+from trackkit.drone_path import (DroneTrackSettings, _ArrayPicture, ShapeNuisance, detect_blobs, release_from_shape, release_from_track,
                                  residual_score, track_drone_path)
 
 W, H = 1280, 720
@@ -59,8 +59,14 @@ def _blend_circle(image: np.ndarray, centre, radius: float, colour, *, darken: f
 
 
 def make_clip(seed: int = 0, *, frames: int = 150, release_time: float = 0.71, disc_colour=(40, 70, 235),
-              hide: tuple[int, int] | None = None, speed: float = 21.0, yaw_deg: float = 4.0):
+              hide: tuple[int, int] | None = None, speed: float = 21.0, yaw_deg: float = 4.0,
+              ghost: tuple[int, int] | None = None, b_frames: frozenset[int] = frozenset(), b_shift_px: float = 0.0):
     """Render a drone clip of a throw.
+
+    ``ghost = (g, n)`` copies the disc's picture of frame ``g`` into frames ``g + 1 .. g + n`` at
+    its frame-``g`` position (a low-bitrate encoder's copy of a keyframe's block while the disc
+    flies on). In ``b_frames`` the flying disc is drawn ``b_shift_px`` px off along x (the
+    encoder moved it with a reference block); the landed disc is not moved.
 
     Returns
     -------
@@ -117,7 +123,15 @@ def make_clip(seed: int = 0, *, frames: int = 150, release_time: float = 0.71, d
             depth = camera.to_camera(point[None])[0, 2]
             if colour is not None and not visible:
                 continue
-            _blend_circle(image, camera.project(point[None])[0], 0.105 * FOCAL / depth, colour, darken=0.45)
+            centre = camera.project(point[None])[0]
+            if colour is not None and k in b_frames and tau <= truth.flight_time:
+                centre = centre + [b_shift_px, 0.0]
+            _blend_circle(image, centre, 0.105 * FOCAL / depth, colour, darken=0.45)
+        if ghost is not None and ghost[0] < k <= ghost[0] + ghost[1]:
+            g_disc = truth.sample([ghost[0] / FPS - release_time]).position[0]
+            g_camera = cameras[ghost[0]]
+            depth = g_camera.to_camera(g_disc[None])[0, 2]
+            _blend_circle(image, g_camera.project(g_disc[None])[0], 0.105 * FOCAL / depth, disc_colour)
         images.append(np.clip(image.astype(np.int16) + noise[k % len(noise)], 0, 255).astype(np.uint8))
     return images, pts, cameras, truth, release_time
 
@@ -461,6 +475,38 @@ def test_finds_the_landing_of_a_disc_lost_late_in_the_flight(clip):
     seen = np.isfinite(path.xy[:, 0])
     error = np.linalg.norm(path.xy[seen] - _truth_at(truth, path.t[seen])[:, :2], axis=1)
     assert float(np.sqrt(np.mean(error**2))) < 0.2
+
+
+def test_a_keyframe_ghost_of_the_flying_disc_is_not_its_landing(clip):
+    # lost in flight (hidden 20 frames), then seen again, with the disc's picture of its first
+    # frame back copied into the next 7 frames: a stationary blob on the flight line, as a
+    # low-bitrate encoder leaves behind a keyframe's disc. The disc flies on from it, so it is
+    # not the landing; the real one is found
+    _, pts, _, truth, release_time = clip
+    landing = _landing_frame(truth, release_time, pts)
+    back = landing - 24
+    images, pts, cameras, truth, release_time = make_clip(0, hide=(back - 20, back), ghost=(back, 7))
+    ground_map = ground_map_of(cameras)
+    path = track_drone_path((images, pts), ground_map, height=(truth.t, truth.position[:, 2]))
+    assert path.landed, path.message
+    assert abs(int(path.frames[-1]) - landing) <= 1, path.message
+    assert np.linalg.norm(path.landing_point - truth.landing_point) < 0.3
+
+
+def test_a_landing_in_a_b_frame_survives_the_b_frame_judgement(clip):
+    # the encoder moved the flying disc 2 px in B-frames, so the B-frame detections are all
+    # dropped; the landing, found in a B-frame after the disc was lost, stays the path's end
+    _, pts, _, truth, release_time = clip
+    landing = _landing_frame(truth, release_time, pts)
+    b_frames = frozenset(k for k in range(len(pts)) if k % 3 != 1) | {landing - 1, landing, landing + 1}
+    images, pts, cameras, truth, release_time = make_clip(0, hide=(landing - 18, landing), b_frames=b_frames,
+                                                          b_shift_px=2.0)
+    pictures = [_ArrayPicture(image, b_frame=k in b_frames) for k, image in enumerate(images)]
+    ground_map = ground_map_of(cameras)
+    path = track_drone_path((pictures, pts), ground_map, height=(truth.t, truth.position[:, 2]))
+    assert "B-frame detections dropped" in path.message
+    assert path.landed and abs(int(path.frames[-1]) - landing) <= 1, path.message
+    assert np.linalg.norm(path.landing_point - truth.landing_point) < 0.3
 
 
 def test_a_landing_not_seen_is_reported_not_invented(clip):

@@ -565,14 +565,16 @@ def _robust_threshold(score: np.ndarray, settings: DroneTrackSettings) -> tuple[
 # ------------------------------------------------------------------------------------ frames
 def _frame_source(video: Any, start: float | None, stop: float | None) -> Iterable[tuple[int, float, np.ndarray]]:
     """(index, pts, picture) from a video path (the decoded ``av.VideoFrame``, converted only where
-    the tracker looks), or from a sequence of BGR images (pts = index / fps given)."""
+    the tracker looks), or from a sequence of BGR images (pts = index / fps given; an image may be
+    an ``_ArrayPicture`` that carries its picture type)."""
     if isinstance(video, (str, os.PathLike)):
         from trackkit.video import read_frames
 
         return ((f.index, f.pts, f.image) for f in read_frames(video, start=start, stop=stop, strict=False, raw=True))
     if isinstance(video, tuple) and len(video) == 2:
         images, pts = video
-        return ((i, float(p), np.asarray(img)) for i, (img, p) in enumerate(zip(images, pts))
+        return ((i, float(p), img if isinstance(img, _ArrayPicture) else np.asarray(img))
+                for i, (img, p) in enumerate(zip(images, pts))
                 if (start is None or p >= start) and (stop is None or p < stop))
     raise TypeError(f"video: expected a video path or (images, pts), got {type(video).__name__}")
 
