@@ -63,9 +63,9 @@ def make_clip(seed: int = 0, *, frames: int = 150, release_time: float = 0.71, d
               ghost: tuple[int, int] | None = None, b_frames: frozenset[int] = frozenset(), b_shift_px: float = 0.0):
     """Render a drone clip of a throw.
 
-    ``ghost = (g, n)`` copies the disc's picture of frame ``g`` into frames ``g + 1 .. g + n`` at
-    its frame-``g`` position (a low-bitrate encoder's copy of a keyframe's block while the disc
-    flies on). In ``b_frames`` the flying disc is drawn ``b_shift_px`` px off along x (the
+    ``ghost = (g, n)`` draws the disc's picture of frame ``g`` in frames ``g .. g + n`` at its
+    frame-``g`` position, hidden or not (a low-bitrate encoder's copy of a keyframe's block while
+    the disc flies on). In ``b_frames`` the flying disc is drawn ``b_shift_px`` px off along x (the
     encoder moved it with a reference block); the landed disc is not moved.
 
     Returns
@@ -127,7 +127,7 @@ def make_clip(seed: int = 0, *, frames: int = 150, release_time: float = 0.71, d
             if colour is not None and k in b_frames and tau <= truth.flight_time:
                 centre = centre + [b_shift_px, 0.0]
             _blend_circle(image, centre, 0.105 * FOCAL / depth, colour, darken=0.45)
-        if ghost is not None and ghost[0] < k <= ghost[0] + ghost[1]:
+        if ghost is not None and ghost[0] <= k <= ghost[0] + ghost[1]:
             g_disc = truth.sample([ghost[0] / FPS - release_time]).position[0]
             g_camera = cameras[ghost[0]]
             depth = g_camera.to_camera(g_disc[None])[0, 2]
@@ -490,6 +490,21 @@ def test_a_keyframe_ghost_of_the_flying_disc_is_not_its_landing(clip):
     path = track_drone_path((images, pts), ground_map, height=(truth.t, truth.position[:, 2]))
     assert path.landed, path.message
     assert abs(int(path.frames[-1]) - landing) <= 1, path.message
+    assert np.linalg.norm(path.landing_point - truth.landing_point) < 0.3
+
+
+def test_a_disc_seen_in_one_keyframe_only_is_not_its_landing(clip):
+    # lost in flight until it lies on the grass, except in one keyframe whose picture of the
+    # flying disc the next 7 frames copy (a faint disc that only keyframes code): a stationary
+    # blob that no later keyframe shows is not the landing
+    _, pts, _, truth, release_time = clip
+    landing = _landing_frame(truth, release_time, pts)
+    keyframes = frozenset(range(0, len(pts), 30))
+    back = max(k for k in keyframes if k < landing - 15)
+    images, pts, cameras, truth, release_time = make_clip(0, hide=(back - 20, landing), ghost=(back, 7))
+    pictures = [_ArrayPicture(image, key_frame=k in keyframes) for k, image in enumerate(images)]
+    path = track_drone_path((pictures, pts), ground_map_of(cameras), height=(truth.t, truth.position[:, 2]))
+    assert path.landed and abs(int(path.frames[-1]) - landing) <= 1, path.message
     assert np.linalg.norm(path.landing_point - truth.landing_point) < 0.3
 
 

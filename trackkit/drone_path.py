@@ -417,15 +417,16 @@ def _yuv_box_kernel(y, u, v, x0, y0, x1, y1, full_range):  # pragma: no cover - 
 class _ArrayPicture:
     """A frame given as a BGR array (``(images, pts)`` input, or a decoder format without planes)."""
 
-    __slots__ = ("image", "shape", "b_frame")
+    __slots__ = ("image", "shape", "b_frame", "key_frame")
 
-    def __init__(self, image: np.ndarray, b_frame: bool = False) -> None:
+    def __init__(self, image: np.ndarray, b_frame: bool = False, key_frame: bool = False) -> None:
         image = np.asarray(image)
         if image.ndim == 2:
             image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
         self.image = image
         self.shape = image.shape
         self.b_frame = bool(b_frame)
+        self.key_frame = bool(key_frame)
 
     def bgr(self, box: tuple[int, int, int, int]) -> np.ndarray:
         """(y1 - y0, x1 - x0, 3) BGR of ``box = (x0, y0, x1, y1)`` (a view)."""
@@ -445,12 +446,13 @@ class _PlanePicture:
     into a full BGR array. The planes are views of the decoder's frame, which they keep alive.
     """
 
-    __slots__ = ("y", "u", "v", "shape", "full_range", "b_frame")
+    __slots__ = ("y", "u", "v", "shape", "full_range", "b_frame", "key_frame")
 
     def __init__(self, frame: Any) -> None:
         self.y, self.u, self.v, self.full_range = frame_planes(frame)
         self.shape = (frame.height, frame.width, 3)
         self.b_frame = _is_b_frame(frame)
+        self.key_frame = _is_key_frame(frame)
 
     def bgr(self, box: tuple[int, int, int, int]) -> np.ndarray:
         """(y1 - y0, x1 - x0, 3) float32 BGR of ``box = (x0, y0, x1, y1)`` (inside the picture)."""
@@ -463,6 +465,7 @@ class _PlanePicture:
 
 
 _B_PICTURE = 3  # AV_PICTURE_TYPE_B, the decoder's picture type of a B-frame
+_I_PICTURE = 1  # AV_PICTURE_TYPE_I: an intra-coded frame (a keyframe)
 
 
 def _is_b_frame(frame: Any) -> bool:
@@ -470,6 +473,15 @@ def _is_b_frame(frame: Any) -> bool:
     the slice headers; the decoder reports it with the picture, no second pass over the file)."""
     try:
         return int(frame.pict_type) == _B_PICTURE
+    except (AttributeError, TypeError, ValueError):
+        return False
+
+
+def _is_key_frame(frame: Any) -> bool:
+    """Whether a decoded ``av.VideoFrame`` is intra-coded (a keyframe: coded afresh, where a
+    low-bitrate encoder renews the picture of a faint disc that its other frames copy)."""
+    try:
+        return int(frame.pict_type) == _I_PICTURE or bool(frame.key_frame)
     except (AttributeError, TypeError, ValueError):
         return False
 
@@ -482,7 +494,7 @@ def _picture(frame: Any) -> "_ArrayPicture | _PlanePicture":
         return _ArrayPicture(frame)
     if frame.format.name in ("yuv420p", "yuvj420p"):
         return _PlanePicture(frame)
-    return _ArrayPicture(frame.to_ndarray(format="bgr24"), b_frame=_is_b_frame(frame))
+    return _ArrayPicture(frame.to_ndarray(format="bgr24"), b_frame=_is_b_frame(frame), key_frame=_is_key_frame(frame))
 
 
 @dataclass(frozen=True)
@@ -937,6 +949,7 @@ class _DiscTracker:
         # every blob of the landing search since the last detection, (frame, pts, field xy at z = 0):
         # a stationary candidate that the disc is seen moving on from is a compression ghost
         self.corridor: list[tuple[int, float, np.ndarray]] = []
+        self.keyframes: set[int] = set()
         self.lost = False
         self.note = ""
         self.done = False
@@ -959,6 +972,8 @@ class _DiscTracker:
         image = _picture(image)
         if image.b_frame:
             self.weak.add(int(k))
+        if image.key_frame:
+            self.keyframes.add(int(k))
         if self.size is None:
             self.size = (image.shape[1], image.shape[0])
         buffer = self.buffer
@@ -978,7 +993,8 @@ class _DiscTracker:
                 self.track.append((k, pts, None))
                 if self._landing_step(k, pts, image):
                     return False
-                if pts - _last_found(self.track)[1] > settings.landing_search:
+                held = any(c.get("held") and pts - c["first_pts"] <= settings.landing_search for c in self.candidates)
+                if pts - _last_found(self.track)[1] > settings.landing_search and not held:
                     self.end_reason += f"; no landed disc found within {settings.landing_search:g} s"
                     self.done = True
                     return False
@@ -1035,7 +1051,11 @@ class _DiscTracker:
         ``landing_frames`` frames is the landed disc, and the first frame it was seen in is the
         landing, unless the disc is seen moving on from it (:meth:`_moving_on`): a disc still in
         flight leaves a stationary ghost where a keyframe (or another reference frame) caught it,
-        which the encoder copies into the following frames at a low bitrate.
+        which the encoder copies into the following frames at a low bitrate. A candidate first
+        seen in a keyframe is held until a later keyframe shows it too (the search goes on for
+        up to ``landing_search`` after it appeared): a faint flying disc may be seen in keyframes
+        only, its ghost then lasts until the next keyframe renews the picture, a landed disc
+        stays.
         """
         settings, ground_map, track = self.settings, self.ground_map, self.track
         found = [(f, p, px) for f, p, px in track if px is not None]
@@ -1083,8 +1103,10 @@ class _DiscTracker:
                 match["points"].append(xy)
                 match["xy"] = np.mean(match["points"], axis=0)
                 match["last"] = k
+                match["held"] &= k not in self.keyframes
             else:
-                match = {"first": k, "first_pts": pts, "xy": xy, "points": [xy], "last": k}
+                match = {"first": k, "first_pts": pts, "xy": xy, "points": [xy], "last": k,
+                         "held": k in self.keyframes}
                 self.candidates.append(match)
             seen.append(match)
         # a landed disc stays visible against the fixed background; a candidate missed twice is not it
@@ -1093,7 +1115,7 @@ class _DiscTracker:
         last_xy = ground_map.pixel_to_field(last_frame, last_px[None], 0.0)[0]
         confirmed = []
         for c in self.candidates:
-            if len(c["points"]) < settings.landing_frames or c.get("ghost"):
+            if len(c["points"]) < settings.landing_frames or c.get("ghost") or c["held"]:
                 continue
             if self._moving_on(c, last_xy, match_m):
                 c["ghost"] = True  # kept (so its blobs match it) but never the landing
@@ -1177,14 +1199,18 @@ class _DiscTracker:
         pixels = np.array([px if px is not None else (np.nan, np.nan) for _, _, px in track], dtype=np.float64)
         found = np.isfinite(pixels[:, 0])
         is_weak = np.array([int(f) in weak for f in frames])
-        if landed and found[-1]:
-            # the landing was confirmed in later frames (stationary against a fixed background,
-            # or by the stop), so it is not a lone B-frame picture: judging it with the flight's
-            # B-frame detections would cut the path short of its landing yet keep it "landed"
-            is_weak[-1] = False
+        # the landing was confirmed in later frames (stationary against a fixed background, or by
+        # the stop), so it is not a lone B-frame picture: judged with the flight's B-frame
+        # detections it could be dropped, cutting the path short of its landing yet "landed";
+        # nor is it a neighbour of theirs (the stop is a kink no quadratic follows)
+        landing = bool(landed and found[-1])
+        flight = found.copy()
+        flight[-1] &= not landing
         weak_note = ""
-        if (found & is_weak).any() and (found & ~is_weak).sum() >= 8:
-            found, weak_note = _judge_weak(pts, pixels, found, is_weak)
+        if (flight & is_weak).any() and (flight & ~is_weak).sum() >= 8:
+            flight, weak_note = _judge_weak(pts, pixels, flight, is_weak)
+            found = flight
+            found[-1] |= landing
             pixels[~found] = np.nan
         if found.sum() >= 8:
             middle = pixels[found][len(pixels[found]) // 2]
