@@ -233,3 +233,36 @@ def test_shape_release_fills_a_missing_spin_and_nuisances_follow_the_release():
     moved = np.linalg.norm(nuisance.xy[early][-1], axis=0)
     assert np.all(moved > 0.005) and np.all(moved < 2.0)
     assert np.allclose(nuisance.xy[0], 0.0, atol=1e-9)
+
+
+def test_drone_heading_uncertainty_covers_the_landing_time_stretch():
+    # the parallax heights follow the drone's landing time (stretched 4 s -> 3 s here); the
+    # heading is also fitted on the simulated time axis and the turn between the two goes into
+    # its uncertainty, so a wrong landing cannot turn the heading unseen
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from trackkit.drone_path import DronePath
+    from trackkit.pipeline import _shaped_path
+
+    t = np.linspace(0.0, 4.0, 41)
+    trajectory = SimpleNamespace(t=t, position=np.column_stack([20.0 * t, 0.0 * t, 1.5 + t * (4.0 - t)]),
+                                 release=SimpleNamespace(yaw=0.0))
+
+    class Path:
+        def __init__(self, landed):
+            self.landed, self.t = landed, np.array([0.0, 3.0])
+
+        def __len__(self):
+            return len(self.t)
+
+        def with_height(self, ground_map, heights, **kwargs):
+            # the stand-in fit: the heading turns by 0.03 rad with the stretched heights
+            stretched = heights[0][-1] < t[-1] - 1e-9
+            return replace(DronePath.failed("ok", ""), heading=0.03 if stretched else 0.0, heading_unc=0.005)
+
+    landed = _shaped_path(Path(True), None, trajectory, settings=None, release_height=1.5, nuisance=None)
+    assert landed.heading == pytest.approx(0.03)
+    assert landed.heading_unc == pytest.approx(math.hypot(0.005, 0.03))
+    unlanded = _shaped_path(Path(False), None, trajectory, settings=None, release_height=1.5, nuisance=None)
+    assert unlanded.heading == 0.0 and unlanded.heading_unc == pytest.approx(0.005)

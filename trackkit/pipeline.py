@@ -734,6 +734,32 @@ def _parallax_heights(trajectory, path: DronePath) -> tuple[np.ndarray, np.ndarr
     return t, z
 
 
+def _shaped_path(path: DronePath, ground_map: Any, trajectory, *, settings: DroneTrackSettings,
+                 release_height: float, nuisance: ShapeNuisance | None) -> DronePath:
+    """``path`` mapped with the simulated ``trajectory``'s parallax heights and its heading aligned
+    with the simulated flight's shape (:meth:`DronePath.with_height`).
+
+    When the heights' time axis was stretched to the drone's landing (:func:`_parallax_heights`),
+    the heading is fitted with the simulated time axis too, and the two headings' difference is
+    added in quadrature to its uncertainty (rad): the stretch trusts the landing's time, and a
+    wrong landing (a ghost taken for the landed disc, a path cut short yet "landed") moved the
+    early track by its parallax and turned the heading by ~2 deg on sample_105/02 and other_304
+    (docs/process.md), while the fit's own uncertainty said 0.5-0.6 deg.
+    """
+    heights = _parallax_heights(trajectory, path)
+    shape = (trajectory.t, trajectory.position[:, :2], trajectory.release.yaw)
+    fitted = path.with_height(ground_map, heights, settings=settings, release_height=release_height, shape=shape,
+                              nuisance=nuisance)
+    if heights[0] is trajectory.t or not np.isfinite(fitted.heading):
+        return fitted
+    plain = path.with_height(ground_map, (trajectory.t, trajectory.position[:, 2]), settings=settings,
+                             release_height=release_height, shape=shape, nuisance=nuisance)
+    if not np.isfinite(plain.heading):
+        return fitted
+    turn = (fitted.heading - plain.heading + math.pi) % (2 * math.pi) - math.pi
+    return replace(fitted, heading_unc=float(math.hypot(fitted.heading_unc, turn)))
+
+
 def _uncertainty(params: dict, throw: Throw):
     from simcore import Uncertainty
 
@@ -912,10 +938,9 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
             for _ in range(iterations):
                 # the simulated early flight's shape (curvature, slowing) fixes the heading fit;
                 # the release's nose, roll and the wind are fitted with it under their priors
-                path = path.with_height(ground.ground_map, _parallax_heights(trajectory, path),
-                                        settings=settings.drone, release_height=throw.release_height,
-                                        shape=(trajectory.t, trajectory.position[:, :2], trajectory.release.yaw),
-                                        nuisance=_shape_nuisance(disc, release, wind, trajectory, params, throw))
+                path = _shaped_path(path, ground.ground_map, trajectory, settings=settings.drone,
+                                    release_height=throw.release_height,
+                                    nuisance=_shape_nuisance(disc, release, wind, trajectory, params, throw))
                 update_yaw(path.heading, path.heading_unc, "drone path heading aligned with the simulated flight")
                 release, sim_reason = _release_parameters(params, throw, session, release_xy)
                 trajectory = simulate(disc, release, wind)
@@ -933,10 +958,9 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
                 shape_release = replace(shape_release, yaw=math.radians(params["yaw_deg"].value)
                                         if np.isfinite(params["yaw_deg"].value) else path.heading)
                 flight = simulate(disc, shape_release, wind)
-                path = path.with_height(ground.ground_map, _parallax_heights(flight, path), settings=settings.drone,
-                                        release_height=throw.release_height,
-                                        shape=(flight.t, flight.position[:, :2], flight.release.yaw),
-                                        nuisance=_shape_nuisance(disc, shape_release, wind, flight, params, throw))
+                path = _shaped_path(path, ground.ground_map, flight, settings=settings.drone,
+                                    release_height=throw.release_height,
+                                    nuisance=_shape_nuisance(disc, shape_release, wind, flight, params, throw))
                 update_yaw(path.heading, path.heading_unc, label)
             notes.append("drone heading and parallax from a simulated flight of the measured release"
                          + (f" ({shape_note})" if shape_note else ""))
