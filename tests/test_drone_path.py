@@ -538,3 +538,14 @@ def test_a_landing_not_seen_is_reported_not_invented(clip):
     assert path.found[-1] and int(path.frames[-1]) < landing - 17
     last = np.linalg.norm(path.xy[-1] - _truth_at(truth, path.t[-1:])[0, :2])
     assert last < 0.3
+
+
+def test_no_landing_on_a_ground_marker(clip):
+    # the landed disc of the lost-late clip, declared a ground control marker (a cone): a blob
+    # that close to a marker is never the landing, so the landing is reported as not seen
+    _, pts, _, truth, release_time = clip
+    landing = _landing_frame(truth, release_time, pts)
+    images, pts, cameras, truth, release_time = make_clip(0, hide=(landing - 18, landing))
+    path = track_drone_path((images, pts), ground_map_of(cameras), height=(truth.t, truth.position[:, 2]),
+                            markers=[truth.landing_point])
+    assert path.ok and not path.landed and "landing not seen" in path.message

@@ -158,6 +158,11 @@ class DroneTrackSettings:
     landing_spread : float
         Half-width of the landing search corridor per unit of its length (the fade and the
         turn move the disc sideways from the straight extrapolation).
+    marker_radius : float
+        m: landing candidates this close to a ground control marker (a cone) are not the disc
+        (other_305: a cone near the corridor's edge scored against the fixed background and was
+        taken for the landing, 6 m from it). A disc landing this close to a cone is reported as
+        a landing not seen.
     """
 
     disc_diameter: float = 0.211
@@ -188,6 +193,7 @@ class DroneTrackSettings:
     landing_search: float = 2.0
     landing_frames: int = 4
     landing_spread: float = 0.3
+    marker_radius: float = 0.5
 
     def __post_init__(self) -> None:
         if not self.reference_offsets or min(self.reference_offsets) < 1:
@@ -840,6 +846,7 @@ def track_drone_path(
     stop: float | None = None,
     settings: DroneTrackSettings | None = None,
     progress: bool | str = False,
+    markers: Sequence[Sequence[float]] | None = None,
 ) -> DronePath:
     """Track the disc in a drone clip and map its path to the field.
 
@@ -864,6 +871,8 @@ def track_drone_path(
     settings : DroneTrackSettings
     progress : bool or str
         Show a tqdm bar (a str is its label).
+    markers : (M, 2) field m, optional
+        Ground control markers (cones), never taken for the landed disc.
 
     Returns
     -------
@@ -892,7 +901,7 @@ def track_drone_path(
                    leave=False, disable=None)
     # B-frames are known from the decoded pictures themselves (``pict_type``) as they come
     tracker = _DiscTracker(ground_map, release_xy=release_xy, release_height=release_height, settings=settings,
-                           weak=set(), label=label)
+                           weak=set(), label=label, markers=None if markers is None else np.asarray(markers, float))
     try:
         for k, pts, image in source:
             if bar is not None:
@@ -920,8 +929,11 @@ class _DiscTracker:
     """
 
     def __init__(self, ground_map: Any, *, release_xy: np.ndarray, release_height: float,
-                 settings: DroneTrackSettings, weak: set[int], label: str) -> None:
+                 settings: DroneTrackSettings, weak: set[int], label: str,
+                 markers: np.ndarray | None = None) -> None:
         self.ground_map = ground_map
+        # (M, 2) field m of the ground control markers (cones): never a landed disc
+        self.markers = np.zeros((0, 2)) if markers is None else np.asarray(markers, dtype=np.float64).reshape(-1, 2)
         self.release_xy = release_xy
         self.release_height = release_height
         self.settings = settings
@@ -1096,6 +1108,8 @@ class _DiscTracker:
                 continue
             xy = ground_map.pixel_to_field(k, blob.centre[None], 0.0)[0]
             if np.linalg.norm(xy - self.release_xy) <= settings.thrower_radius:
+                continue
+            if len(self.markers) and np.min(np.linalg.norm(self.markers - xy, axis=1)) <= settings.marker_radius:
                 continue
             self.corridor.append((k, pts, xy))
             match = min(self.candidates, key=lambda c: float(np.linalg.norm(c["xy"] - xy)), default=None)
@@ -2111,7 +2125,7 @@ def _drone_pass(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any, h
         release_xy, release_height, settings = tracking
         growing = _GrowingGroundMap(count, ground0.ground_h, camera, height, size)
         tracker = _DiscTracker(growing, release_xy=release_xy, release_height=release_height, settings=settings,
-                               weak=set(), label=label)
+                               weak=set(), label=label, markers=[(g.x, g.y) for g in gcps])
     pending: deque[tuple[int, float, Any]] = deque()
     highest_strided = 0  # the last strided frame whose registration has been attempted
 
