@@ -18,7 +18,7 @@ from calibration.camera import Camera
 from calibration.drone import DroneGroundMap
 from calibration.synthetic import drifting_drone_cameras, grass_texture
 from simcore import ReleaseParameters, Wind, load_disc, simulate
-from trackkit.drone_path import (DroneTrackSettings, ShapeNuisance, detect_blobs, release_from_shape, release_from_track,
+from trackkit.drone_path import (DroneTrackSettings, _ArrayPicture, ShapeNuisance, detect_blobs, release_from_shape, release_from_track,
                                  residual_score, track_drone_path)
 
 W, H = 1280, 720
@@ -59,8 +59,14 @@ def _blend_circle(image: np.ndarray, centre, radius: float, colour, *, darken: f
 
 
 def make_clip(seed: int = 0, *, frames: int = 150, release_time: float = 0.71, disc_colour=(40, 70, 235),
-              hide: tuple[int, int] | None = None, speed: float = 21.0, yaw_deg: float = 4.0):
+              hide: tuple[int, int] | None = None, speed: float = 21.0, yaw_deg: float = 4.0,
+              ghost: tuple[int, int] | None = None, b_frames: frozenset[int] = frozenset(), b_shift_px: float = 0.0):
     """Render a drone clip of a throw.
+
+    ``ghost = (g, n)`` draws the disc's picture of frame ``g`` in frames ``g .. g + n`` at its
+    frame-``g`` position, hidden or not (a low-bitrate encoder's copy of a keyframe's block while
+    the disc flies on). In ``b_frames`` the flying disc is drawn ``b_shift_px`` px off along x (the
+    encoder moved it with a reference block); the landed disc is not moved.
 
     Returns
     -------
@@ -117,7 +123,15 @@ def make_clip(seed: int = 0, *, frames: int = 150, release_time: float = 0.71, d
             depth = camera.to_camera(point[None])[0, 2]
             if colour is not None and not visible:
                 continue
-            _blend_circle(image, camera.project(point[None])[0], 0.105 * FOCAL / depth, colour, darken=0.45)
+            centre = camera.project(point[None])[0]
+            if colour is not None and k in b_frames and tau <= truth.flight_time:
+                centre = centre + [b_shift_px, 0.0]
+            _blend_circle(image, centre, 0.105 * FOCAL / depth, colour, darken=0.45)
+        if ghost is not None and ghost[0] <= k <= ghost[0] + ghost[1]:
+            g_disc = truth.sample([ghost[0] / FPS - release_time]).position[0]
+            g_camera = cameras[ghost[0]]
+            depth = g_camera.to_camera(g_disc[None])[0, 2]
+            _blend_circle(image, g_camera.project(g_disc[None])[0], 0.105 * FOCAL / depth, disc_colour)
         images.append(np.clip(image.astype(np.int16) + noise[k % len(noise)], 0, 255).astype(np.uint8))
     return images, pts, cameras, truth, release_time
 
@@ -463,6 +477,53 @@ def test_finds_the_landing_of_a_disc_lost_late_in_the_flight(clip):
     assert float(np.sqrt(np.mean(error**2))) < 0.2
 
 
+def test_a_keyframe_ghost_of_the_flying_disc_is_not_its_landing(clip):
+    # lost in flight (hidden 20 frames), then seen again, with the disc's picture of its first
+    # frame back copied into the next 7 frames: a stationary blob on the flight line, as a
+    # low-bitrate encoder leaves behind a keyframe's disc. The disc flies on from it, so it is
+    # not the landing; the real one is found
+    _, pts, _, truth, release_time = clip
+    landing = _landing_frame(truth, release_time, pts)
+    back = landing - 24
+    images, pts, cameras, truth, release_time = make_clip(0, hide=(back - 20, back), ghost=(back, 7))
+    ground_map = ground_map_of(cameras)
+    path = track_drone_path((images, pts), ground_map, height=(truth.t, truth.position[:, 2]))
+    assert path.landed, path.message
+    assert abs(int(path.frames[-1]) - landing) <= 1, path.message
+    assert np.linalg.norm(path.landing_point - truth.landing_point) < 0.3
+
+
+def test_a_disc_seen_in_one_keyframe_only_is_not_its_landing(clip):
+    # lost in flight until it lies on the grass, except in one keyframe whose picture of the
+    # flying disc the next 7 frames copy (a faint disc that only keyframes code): a stationary
+    # blob that no later keyframe shows is not the landing
+    _, pts, _, truth, release_time = clip
+    landing = _landing_frame(truth, release_time, pts)
+    keyframes = frozenset(range(0, len(pts), 30))
+    back = max(k for k in keyframes if k < landing - 15)
+    images, pts, cameras, truth, release_time = make_clip(0, hide=(back - 20, landing), ghost=(back, 7))
+    pictures = [_ArrayPicture(image, key_frame=k in keyframes) for k, image in enumerate(images)]
+    path = track_drone_path((pictures, pts), ground_map_of(cameras), height=(truth.t, truth.position[:, 2]))
+    assert path.landed and abs(int(path.frames[-1]) - landing) <= 1, path.message
+    assert np.linalg.norm(path.landing_point - truth.landing_point) < 0.3
+
+
+def test_a_landing_in_a_b_frame_survives_the_b_frame_judgement(clip):
+    # the encoder moved the flying disc 2 px in B-frames, so the B-frame detections are all
+    # dropped; the landing, found in a B-frame after the disc was lost, stays the path's end
+    _, pts, _, truth, release_time = clip
+    landing = _landing_frame(truth, release_time, pts)
+    b_frames = frozenset(k for k in range(len(pts)) if k % 3 != 1) | {landing - 1, landing, landing + 1}
+    images, pts, cameras, truth, release_time = make_clip(0, hide=(landing - 18, landing), b_frames=b_frames,
+                                                          b_shift_px=2.0)
+    pictures = [_ArrayPicture(image, b_frame=k in b_frames) for k, image in enumerate(images)]
+    ground_map = ground_map_of(cameras)
+    path = track_drone_path((pictures, pts), ground_map, height=(truth.t, truth.position[:, 2]))
+    assert "B-frame detections dropped" in path.message
+    assert path.landed and abs(int(path.frames[-1]) - landing) <= 1, path.message
+    assert np.linalg.norm(path.landing_point - truth.landing_point) < 0.3
+
+
 def test_a_landing_not_seen_is_reported_not_invented(clip):
     # the disc vanishes for good 0.6 s before landing (never seen on the grass either)
     _, pts, _, truth, release_time = clip
@@ -477,3 +538,14 @@ def test_a_landing_not_seen_is_reported_not_invented(clip):
     assert path.found[-1] and int(path.frames[-1]) < landing - 17
     last = np.linalg.norm(path.xy[-1] - _truth_at(truth, path.t[-1:])[0, :2])
     assert last < 0.3
+
+
+def test_no_landing_on_a_ground_marker(clip):
+    # the landed disc of the lost-late clip, declared a ground control marker (a cone): a blob
+    # that close to a marker is never the landing, so the landing is reported as not seen
+    _, pts, _, truth, release_time = clip
+    landing = _landing_frame(truth, release_time, pts)
+    images, pts, cameras, truth, release_time = make_clip(0, hide=(landing - 18, landing))
+    path = track_drone_path((images, pts), ground_map_of(cameras), height=(truth.t, truth.position[:, 2]),
+                            markers=[truth.landing_point])
+    assert path.ok and not path.landed and "landing not seen" in path.message

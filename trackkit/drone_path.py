@@ -158,6 +158,11 @@ class DroneTrackSettings:
     landing_spread : float
         Half-width of the landing search corridor per unit of its length (the fade and the
         turn move the disc sideways from the straight extrapolation).
+    marker_radius : float
+        m: landing candidates this close to a ground control marker (a cone) are not the disc
+        (other_305: a cone near the corridor's edge scored against the fixed background and was
+        taken for the landing, 6 m from it). A disc landing this close to a cone is reported as
+        a landing not seen.
     """
 
     disc_diameter: float = 0.211
@@ -188,6 +193,7 @@ class DroneTrackSettings:
     landing_search: float = 2.0
     landing_frames: int = 4
     landing_spread: float = 0.3
+    marker_radius: float = 0.5
 
     def __post_init__(self) -> None:
         if not self.reference_offsets or min(self.reference_offsets) < 1:
@@ -417,15 +423,16 @@ def _yuv_box_kernel(y, u, v, x0, y0, x1, y1, full_range):  # pragma: no cover - 
 class _ArrayPicture:
     """A frame given as a BGR array (``(images, pts)`` input, or a decoder format without planes)."""
 
-    __slots__ = ("image", "shape", "b_frame")
+    __slots__ = ("image", "shape", "b_frame", "key_frame")
 
-    def __init__(self, image: np.ndarray, b_frame: bool = False) -> None:
+    def __init__(self, image: np.ndarray, b_frame: bool = False, key_frame: bool = False) -> None:
         image = np.asarray(image)
         if image.ndim == 2:
             image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
         self.image = image
         self.shape = image.shape
         self.b_frame = bool(b_frame)
+        self.key_frame = bool(key_frame)
 
     def bgr(self, box: tuple[int, int, int, int]) -> np.ndarray:
         """(y1 - y0, x1 - x0, 3) BGR of ``box = (x0, y0, x1, y1)`` (a view)."""
@@ -445,12 +452,13 @@ class _PlanePicture:
     into a full BGR array. The planes are views of the decoder's frame, which they keep alive.
     """
 
-    __slots__ = ("y", "u", "v", "shape", "full_range", "b_frame")
+    __slots__ = ("y", "u", "v", "shape", "full_range", "b_frame", "key_frame")
 
     def __init__(self, frame: Any) -> None:
         self.y, self.u, self.v, self.full_range = frame_planes(frame)
         self.shape = (frame.height, frame.width, 3)
         self.b_frame = _is_b_frame(frame)
+        self.key_frame = _is_key_frame(frame)
 
     def bgr(self, box: tuple[int, int, int, int]) -> np.ndarray:
         """(y1 - y0, x1 - x0, 3) float32 BGR of ``box = (x0, y0, x1, y1)`` (inside the picture)."""
@@ -463,6 +471,7 @@ class _PlanePicture:
 
 
 _B_PICTURE = 3  # AV_PICTURE_TYPE_B, the decoder's picture type of a B-frame
+_I_PICTURE = 1  # AV_PICTURE_TYPE_I: an intra-coded frame (a keyframe)
 
 
 def _is_b_frame(frame: Any) -> bool:
@@ -470,6 +479,15 @@ def _is_b_frame(frame: Any) -> bool:
     the slice headers; the decoder reports it with the picture, no second pass over the file)."""
     try:
         return int(frame.pict_type) == _B_PICTURE
+    except (AttributeError, TypeError, ValueError):
+        return False
+
+
+def _is_key_frame(frame: Any) -> bool:
+    """Whether a decoded ``av.VideoFrame`` is intra-coded (a keyframe: coded afresh, where a
+    low-bitrate encoder renews the picture of a faint disc that its other frames copy)."""
+    try:
+        return int(frame.pict_type) == _I_PICTURE or bool(frame.key_frame)
     except (AttributeError, TypeError, ValueError):
         return False
 
@@ -482,7 +500,7 @@ def _picture(frame: Any) -> "_ArrayPicture | _PlanePicture":
         return _ArrayPicture(frame)
     if frame.format.name in ("yuv420p", "yuvj420p"):
         return _PlanePicture(frame)
-    return _ArrayPicture(frame.to_ndarray(format="bgr24"), b_frame=_is_b_frame(frame))
+    return _ArrayPicture(frame.to_ndarray(format="bgr24"), b_frame=_is_b_frame(frame), key_frame=_is_key_frame(frame))
 
 
 @dataclass(frozen=True)
@@ -565,14 +583,16 @@ def _robust_threshold(score: np.ndarray, settings: DroneTrackSettings) -> tuple[
 # ------------------------------------------------------------------------------------ frames
 def _frame_source(video: Any, start: float | None, stop: float | None) -> Iterable[tuple[int, float, np.ndarray]]:
     """(index, pts, picture) from a video path (the decoded ``av.VideoFrame``, converted only where
-    the tracker looks), or from a sequence of BGR images (pts = index / fps given)."""
+    the tracker looks), or from a sequence of BGR images (pts = index / fps given; an image may be
+    an ``_ArrayPicture`` that carries its picture type)."""
     if isinstance(video, (str, os.PathLike)):
         from trackkit.video import read_frames
 
         return ((f.index, f.pts, f.image) for f in read_frames(video, start=start, stop=stop, strict=False, raw=True))
     if isinstance(video, tuple) and len(video) == 2:
         images, pts = video
-        return ((i, float(p), np.asarray(img)) for i, (img, p) in enumerate(zip(images, pts))
+        return ((i, float(p), img if isinstance(img, _ArrayPicture) else np.asarray(img))
+                for i, (img, p) in enumerate(zip(images, pts))
                 if (start is None or p >= start) and (stop is None or p < stop))
     raise TypeError(f"video: expected a video path or (images, pts), got {type(video).__name__}")
 
@@ -826,6 +846,7 @@ def track_drone_path(
     stop: float | None = None,
     settings: DroneTrackSettings | None = None,
     progress: bool | str = False,
+    markers: Sequence[Sequence[float]] | None = None,
 ) -> DronePath:
     """Track the disc in a drone clip and map its path to the field.
 
@@ -850,6 +871,8 @@ def track_drone_path(
     settings : DroneTrackSettings
     progress : bool or str
         Show a tqdm bar (a str is its label).
+    markers : (M, 2) field m, optional
+        Ground control markers (cones), never taken for the landed disc.
 
     Returns
     -------
@@ -878,7 +901,7 @@ def track_drone_path(
                    leave=False, disable=None)
     # B-frames are known from the decoded pictures themselves (``pict_type``) as they come
     tracker = _DiscTracker(ground_map, release_xy=release_xy, release_height=release_height, settings=settings,
-                           weak=set(), label=label)
+                           weak=set(), label=label, markers=None if markers is None else np.asarray(markers, float))
     try:
         for k, pts, image in source:
             if bar is not None:
@@ -906,8 +929,11 @@ class _DiscTracker:
     """
 
     def __init__(self, ground_map: Any, *, release_xy: np.ndarray, release_height: float,
-                 settings: DroneTrackSettings, weak: set[int], label: str) -> None:
+                 settings: DroneTrackSettings, weak: set[int], label: str,
+                 markers: np.ndarray | None = None) -> None:
         self.ground_map = ground_map
+        # (M, 2) field m of the ground control markers (cones): never a landed disc
+        self.markers = np.zeros((0, 2)) if markers is None else np.asarray(markers, dtype=np.float64).reshape(-1, 2)
         self.release_xy = release_xy
         self.release_height = release_height
         self.settings = settings
@@ -932,6 +958,10 @@ class _DiscTracker:
         # the stationary candidates seen against them, and whether the flight track is lost
         self.anchor: dict[int, np.ndarray] = {}
         self.candidates: list[dict] = []
+        # every blob of the landing search since the last detection, (frame, pts, field xy at z = 0):
+        # a stationary candidate that the disc is seen moving on from is a compression ghost
+        self.corridor: list[tuple[int, float, np.ndarray]] = []
+        self.keyframes: set[int] = set()
         self.lost = False
         self.note = ""
         self.done = False
@@ -954,6 +984,8 @@ class _DiscTracker:
         image = _picture(image)
         if image.b_frame:
             self.weak.add(int(k))
+        if image.key_frame:
+            self.keyframes.add(int(k))
         if self.size is None:
             self.size = (image.shape[1], image.shape[0])
         buffer = self.buffer
@@ -973,7 +1005,8 @@ class _DiscTracker:
                 self.track.append((k, pts, None))
                 if self._landing_step(k, pts, image):
                     return False
-                if pts - _last_found(self.track)[1] > settings.landing_search:
+                held = any(c.get("held") and pts - c["first_pts"] <= settings.landing_search for c in self.candidates)
+                if pts - _last_found(self.track)[1] > settings.landing_search and not held:
                     self.end_reason += f"; no landed disc found within {settings.landing_search:g} s"
                     self.done = True
                     return False
@@ -984,6 +1017,7 @@ class _DiscTracker:
                 if status == "found":
                     self.missed = 0
                     self.candidates = []
+                    self.corridor = []
                     self._set_anchor(k, image)
                     stop = _stopped(track, ground_map, settings)
                     if stop is not None:
@@ -1027,7 +1061,13 @@ class _DiscTracker:
         of the last detections (length: the last speed times the time since, +15 %; half-width
         ``landing_spread`` of the distance along it); one seen at the same ground point in
         ``landing_frames`` frames is the landed disc, and the first frame it was seen in is the
-        landing.
+        landing, unless the disc is seen moving on from it (:meth:`_moving_on`): a disc still in
+        flight leaves a stationary ghost where a keyframe (or another reference frame) caught it,
+        which the encoder copies into the following frames at a low bitrate. A candidate first
+        seen in a keyframe is held until a later keyframe shows it too (the search goes on for
+        up to ``landing_search`` after it appeared): a faint flying disc may be seen in keyframes
+        only, its ghost then lasts until the next keyframe renews the picture, a landed disc
+        stays.
         """
         settings, ground_map, track = self.settings, self.ground_map, self.track
         found = [(f, p, px) for f, p, px in track if px is not None]
@@ -1069,25 +1109,40 @@ class _DiscTracker:
             xy = ground_map.pixel_to_field(k, blob.centre[None], 0.0)[0]
             if np.linalg.norm(xy - self.release_xy) <= settings.thrower_radius:
                 continue
+            if len(self.markers) and np.min(np.linalg.norm(self.markers - xy, axis=1)) <= settings.marker_radius:
+                continue
+            self.corridor.append((k, pts, xy))
             match = min(self.candidates, key=lambda c: float(np.linalg.norm(c["xy"] - xy)), default=None)
             if match is not None and np.linalg.norm(match["xy"] - xy) <= match_m and match["last"] != k:
                 match["points"].append(xy)
                 match["xy"] = np.mean(match["points"], axis=0)
                 match["last"] = k
+                match["held"] &= k not in self.keyframes
             else:
-                match = {"first": k, "first_pts": pts, "xy": xy, "points": [xy], "last": k}
+                match = {"first": k, "first_pts": pts, "xy": xy, "points": [xy], "last": k,
+                         "held": k in self.keyframes}
                 self.candidates.append(match)
             seen.append(match)
         # a landed disc stays visible against the fixed background; a candidate missed twice is not it
         self.candidates = [c for c in self.candidates if k - c["last"] <= 2]
-        confirmed = [c for c in self.candidates if len(c["points"]) >= settings.landing_frames]
+        last_frame = found[-1][0]
+        last_xy = ground_map.pixel_to_field(last_frame, last_px[None], 0.0)[0]
+        confirmed = []
+        for c in self.candidates:
+            if len(c["points"]) < settings.landing_frames or c.get("ghost") or c["held"]:
+                continue
+            if self._moving_on(c, last_xy, match_m):
+                c["ghost"] = True  # kept (so its blobs match it) but never the landing
+                logger.debug("%s: stationary blob first seen at frame %d is a ghost: the disc moves on from it",
+                             self.label, c["first"])
+                continue
+            confirmed.append(c)
         if not confirmed:
             return False
         best = min(confirmed, key=lambda c: (c["first"], -len(c["points"])))
         first = best["first"]
-        last_frame = found[-1][0]
         # the last detection already on the landing spot: the disc stopped there
-        if np.linalg.norm(ground_map.pixel_to_field(last_frame, last_px[None], 0.0)[0] - best["xy"]) <= match_m:
+        if np.linalg.norm(last_xy - best["xy"]) <= match_m:
             first = last_frame
         index = next(i for i, (f, _, _) in enumerate(track) if f == first)
         pixel = ground_map.field_to_pixel(first, best["xy"][None])[0]
@@ -1102,6 +1157,37 @@ class _DiscTracker:
         self.landed = True
         self.done = True
         return True
+
+    def _moving_on(self, candidate: dict, last_xy: np.ndarray, match_m: float) -> bool:
+        """Whether the disc is seen moving on from a stationary landing ``candidate``.
+
+        In at least two frames after the candidate was first seen, a corridor blob lies farther
+        from the last detection ``last_xy`` (field m at z = 0) than the candidate, and the blobs'
+        mean velocities since the candidate's first frame agree within 25 % at a flight speed
+        (``min_speed``..``max_speed``, m/s on the ground): the disc flew on while a ghost of it
+        stayed behind. ``match_m`` (m) is the candidate's own extent. A landed disc has nothing
+        leaving it along the flight line; the thrower and other movers are outside the corridor
+        or not as fast.
+        """
+        settings = self.settings
+        origin, t0 = candidate["xy"], candidate["first_pts"]
+        reach = float(np.linalg.norm(origin - last_xy))
+        velocities: list[tuple[int, np.ndarray]] = []
+        for f, p, xy in self.corridor:
+            dt = p - t0
+            if f <= candidate["first"] or dt <= 0:
+                continue
+            step = xy - origin
+            distance = float(np.linalg.norm(step))
+            if distance <= match_m or float(np.linalg.norm(xy - last_xy)) <= reach:
+                continue
+            if settings.min_speed <= distance / dt <= settings.max_speed:
+                velocities.append((f, step / dt))
+        for i, (fa, va) in enumerate(velocities):
+            for fb, vb in velocities[i + 1:]:
+                if fb != fa and np.linalg.norm(va - vb) <= 0.25 * max(np.linalg.norm(va), np.linalg.norm(vb)):
+                    return True
+        return False
 
     def decoding_failed(self, exc: Exception) -> bool:
         """Note a decoding error; False when nothing was acquired (the clip is unreadable)."""
@@ -1127,9 +1213,18 @@ class _DiscTracker:
         pixels = np.array([px if px is not None else (np.nan, np.nan) for _, _, px in track], dtype=np.float64)
         found = np.isfinite(pixels[:, 0])
         is_weak = np.array([int(f) in weak for f in frames])
+        # the landing was confirmed in later frames (stationary against a fixed background, or by
+        # the stop), so it is not a lone B-frame picture: judged with the flight's B-frame
+        # detections it could be dropped, cutting the path short of its landing yet "landed";
+        # nor is it a neighbour of theirs (the stop is a kink no quadratic follows)
+        landing = bool(landed and found[-1])
+        flight = found.copy()
+        flight[-1] &= not landing
         weak_note = ""
-        if (found & is_weak).any() and (found & ~is_weak).sum() >= 8:
-            found, weak_note = _judge_weak(pts, pixels, found, is_weak)
+        if (flight & is_weak).any() and (flight & ~is_weak).sum() >= 8:
+            flight, weak_note = _judge_weak(pts, pixels, flight, is_weak)
+            found = flight
+            found[-1] |= landing
             pixels[~found] = np.nan
         if found.sum() >= 8:
             middle = pixels[found][len(pixels[found]) // 2]
@@ -1142,6 +1237,10 @@ class _DiscTracker:
             found = cleaned
         # the path ends at its last kept detection (a rejected one is not where the disc was lost)
         end = int(np.flatnonzero(found)[-1]) + 1 if found.any() else len(found)
+        if landed and end < len(found):
+            # the landing detection itself was dropped: the path's end is not where it landed
+            landed = False
+            self.end_reason = self.end_reason or f"landing at frame {int(frames[-1])} dropped as inconsistent"
         frames, pts, pixels, found = frames[:end], pts[:end], pixels[:end], found[:end]
         if landed:
             message = self.note
@@ -2026,7 +2125,7 @@ def _drone_pass(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any, h
         release_xy, release_height, settings = tracking
         growing = _GrowingGroundMap(count, ground0.ground_h, camera, height, size)
         tracker = _DiscTracker(growing, release_xy=release_xy, release_height=release_height, settings=settings,
-                               weak=set(), label=label)
+                               weak=set(), label=label, markers=[(g.x, g.y) for g in gcps])
     pending: deque[tuple[int, float, Any]] = deque()
     highest_strided = 0  # the last strided frame whose registration has been attempted
 
