@@ -365,10 +365,10 @@ def _load_cameras(path: Path | None) -> tuple[dict, dict, str]:
 
 
 def _measure_release(session: Session, throw: Throw, cameras: dict, calibration_problem: str, settings,
-                     review: dict | None = None, on_release=None) -> tuple:
+                     review: dict | None = None) -> tuple:
     """(parameters {name: _Parameter}, release_position (3,), measurement or None).
 
-    ``review`` and ``on_release`` go to :func:`trackkit.release.measure_release` (review copies).
+    ``review`` goes to :func:`trackkit.release.measure_release` (the review copies' pictures).
     """
     params = {name: _Parameter() for name in RELEASE_PARAMETERS}
     position = np.full(3, np.nan)
@@ -388,8 +388,7 @@ def _measure_release(session: Session, throw: Throw, cameras: dict, calibration_
         return params, position, None
     try:
         measurement = measure_release(throw.folder, near, release_height=throw.release_height,
-                                      handedness=session.handedness, style=session.style, review=review,
-                                      on_release=on_release)
+                                      handedness=session.handedness, style=session.style, review=review)
     except Exception as exc:  # one bad throw never stops the session
         logger.exception("throw %s: release measurement failed", throw.id)
         reason = f"release measurement failed: {type(exc).__name__}: {exc}"
@@ -478,13 +477,13 @@ def _timed(function, *args, **kwargs) -> tuple[Any, float]:
 class _NearReviewCopies:
     """The near cameras' AV1 review copies, encoded in the background while the throw goes on.
 
-    A copy holds ``RecordingSettings.near_copy_window`` around its camera's release, widened by
-    :data:`REVIEW_COPY_MARGIN` when it starts from the first motion fit's release time, or the
-    video's start when the release is unknown. It is encoded from the frames the release's search
-    pass teed into :attr:`collectors` (a :class:`trackkit.video.ReviewFrames` per camera: no second
-    decode) where they cover that stretch, else transcoded from the video. One thread (PyAV and
-    SVT-AV1 release the GIL): :meth:`start` is called as soon as the motion fit dates a camera's
-    release, so the copies are encoded while the attitude and spin fits keep one core busy.
+    A copy holds ``RecordingSettings.near_copy_window`` around its camera's measured release, or
+    the video's start when the release is unknown. It is encoded from the frames the release's
+    search pass teed into :attr:`collectors` (a :class:`trackkit.video.ReviewFrames` per camera:
+    no second decode) where they cover that stretch, else transcoded from the video, in
+    background threads (PyAV and SVT-AV1 release the GIL) while the throw goes on. (Starting
+    each copy from the first motion fit's release time, while the attitude and spin fits run,
+    was measured slower: 0.1-0.2 s a throw on sample_102.)
     """
 
     def __init__(self, throw: Throw, folder: Path) -> None:
@@ -503,7 +502,8 @@ class _NearReviewCopies:
             except (VideoError, OSError) as exc:  # the release pass reports the video's problem
                 logger.debug("throw %s: no review frames for %s: %s", throw.id, role, exc)
         self.jobs: dict[str, futures.Future] = {}
-        self._pool = futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"review-copy-{throw.id}")
+        self._pool = futures.ThreadPoolExecutor(max_workers=self.settings.jobs,
+                                                thread_name_prefix=f"review-copy-{throw.id}")
 
     def start(self, role: str, release_time: float) -> None:
         """Encode ``role``'s copy around ``release_time`` (s, its clock; NaN: unknown)."""
@@ -511,14 +511,12 @@ class _NearReviewCopies:
         if video is None or role in self.jobs:
             return
         start, stop = self.settings.near_copy_window(release_time)
-        if math.isfinite(release_time):
-            start, stop = max(0.0, start - REVIEW_COPY_MARGIN), stop + REVIEW_COPY_MARGIN
         self.folder.mkdir(parents=True, exist_ok=True)
         self.jobs[role] = self._pool.submit(self._make, role, video, start, stop)
 
-    def start_remaining(self, measurement) -> None:
-        """Start the copies :meth:`start` was not called for: the measured release where there
-        is one, else (a camera with footage but no release) the video from its start."""
+    def start_all(self, measurement) -> None:
+        """Start every camera's copy: around its measured release where there is one, else (a
+        camera with footage but no release) the video from its start."""
         tracks = {} if measurement is None else (getattr(measurement, "cameras", {}) or {})
         for role in NEAR_ROLES:
             track = tracks.get(role)
@@ -555,11 +553,6 @@ class _NearReviewCopies:
         """Stop the encoding thread (after the copies started) and free the kept frames."""
         self._pool.shutdown(wait=True)
         self.collectors = {}
-
-
-#: s added on both sides of a near review copy started from the first motion fit's release time
-#: (the curved-flight refit moves it by a few ms).
-REVIEW_COPY_MARGIN = 0.02
 
 
 def _tracker_path(throw: Throw, release_xy) -> tuple[pd.DataFrame | None, float, float, float, str]:
@@ -851,8 +844,7 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
     near_copies = _NearReviewCopies(throw, review_folder) if settings.recording else None
     params, position, measurement = _measure_release(
         session, throw, cameras, calibration_problem, settings,
-        review=near_copies.collectors if near_copies is not None else None,
-        on_release=near_copies.start if near_copies is not None else None)
+        review=near_copies.collectors if near_copies is not None else None)
     timings["release_s"] = time.perf_counter() - clock
     table = _session_release(session.document, throw)
     for name in RELEASE_PARAMETERS:
@@ -863,7 +855,7 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
                                       + ("" if given else ", uncertainty: the study's measurement interval") + ")", "")
     release_xy = position[:2] if np.all(np.isfinite(position[:2])) else np.zeros(2)
     if near_copies is not None:
-        near_copies.start_remaining(measurement)
+        near_copies.start_all(measurement)
     drone_copy = None
 
     # ---- 3. measured path

@@ -676,8 +676,7 @@ def _curved_motion(tracks, motion, values, attitude, spin_rate, spin_direction, 
 def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, handedness: str = "right",
                     style: str = "backhand", diameter: float = 0.211, throw: str | None = None,
                     videos: dict | None = None, disc: simcore.Disc | None = None,
-                    wind: simcore.Wind | None = None, review: dict | None = None,
-                    on_release=None) -> ReleaseMeasurement:
+                    wind: simcore.Wind | None = None, review: dict | None = None) -> ReleaseMeasurement:
     """Measure the release parameters of one throw from its near cameras.
 
     Parameters
@@ -706,11 +705,6 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
     review : dict of str to trackkit.video.ReviewFrames, optional
         By role: collectors the search pass tees its decoded frames into, so that review copies
         need no second decode; each keeps :data:`REVIEW_KEEP` around its camera's track.
-    on_release : callable, optional
-        ``on_release(role, release_time)`` is called for each camera as soon as the first joint
-        motion fit dates its release (s on that camera's clock), before the attitude, spin and
-        curved-flight fits, e.g. to start encoding its review copy while they run. The final
-        ``CameraTrack.release_time`` (after the curved-flight refit) can differ by a few ms.
 
     Returns
     -------
@@ -785,14 +779,6 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
     else:
         params.update(_motion_parameters(motion, values, cov, readmitted, dropped))
         release_position = motion.p0.copy()
-        if on_release is not None:
-            for role in observations:
-                tau = motion.tau.get(cameras[role].name, math.nan)
-                if math.isfinite(tau):
-                    try:
-                        on_release(role, float(tau))
-                    except Exception:  # the caller's side job never costs the measurement
-                        log.exception("throw %s: on_release(%r, %.4f) failed", throw, role, tau)
 
     # ------------------------------------------------------------------ attitude
     attitude = None
