@@ -483,7 +483,7 @@ class _NearReviewCopies:
     no second decode) where they cover that stretch, else transcoded from the video, in
     background threads (PyAV and SVT-AV1 release the GIL) while the throw goes on. (Starting
     each copy from the first motion fit's release time, while the attitude and spin fits run,
-    was measured slower: 0.1-0.2 s a throw on sample_102.)
+    was not faster: 0.1-0.2 s slower on two sample_102 throws, within the runs' spread.)
     """
 
     def __init__(self, throw: Throw, folder: Path) -> None:
