@@ -9,6 +9,7 @@ release point as a distractor, and the disc resting on the grass after landing.
 from __future__ import annotations
 
 import math
+import os
 
 import cv2
 import numpy as np
@@ -213,17 +214,78 @@ def test_plane_picture_matches_the_decoders_bgr_in_the_box_it_converts(tmp_path,
     assert grey.shape == reference_grey.shape and np.abs(grey - reference_grey).mean() < 2.5
 
 
+def _exp_golomb(data: bytes, bit: int) -> tuple[int, int]:
+    """Unsigned exp-Golomb code at ``bit`` of ``data``: (value, next bit)."""
+    zeros = 0
+    while bit < len(data) * 8 and not (data[bit >> 3] >> (7 - (bit & 7))) & 1:
+        zeros += 1
+        bit += 1
+    bit += 1
+    value = 0
+    for _ in range(zeros):
+        if bit >= len(data) * 8:
+            raise ValueError("truncated exp-Golomb code")
+        value = (value << 1) | ((data[bit >> 3] >> (7 - (bit & 7))) & 1)
+        bit += 1
+    return (1 << zeros) - 1 + value, bit
+
+
+def _slice_header_types(path: str | os.PathLike) -> dict[int, str]:
+    """Picture type (``"I"``, ``"P"``, ``"B"``) of every frame of an H.264 video, by frame index,
+    read from the packets' slice headers (demuxing only): an oracle independent of the decoder's
+    ``pict_type``, which the tracker uses. Other codecs give an empty dict.
+    """
+    import av
+
+    try:
+        container = av.open(str(path))
+    except (av.error.FFmpegError, OSError):
+        return {}
+    try:
+        stream = container.streams.video[0]
+        if stream.codec_context.name != "h264":
+            return {}
+        extradata = stream.codec_context.extradata or b""
+        length_size = (extradata[4] & 3) + 1 if len(extradata) > 4 and extradata[0] == 1 else None
+        if length_size is None:
+            return {}
+        types: dict[int, str] = {}
+        for packet in container.demux(stream):
+            if packet.size == 0 or packet.pts is None:
+                continue
+            data = bytes(packet)
+            offset, kind = 0, None
+            while offset + length_size < len(data) and kind is None:
+                size = int.from_bytes(data[offset:offset + length_size], "big")
+                nal = data[offset + length_size:offset + length_size + size]
+                offset += length_size + size
+                if nal and (nal[0] & 0x1F) in (1, 5):
+                    header = nal[1:16].replace(b"\x00\x00\x03", b"\x00\x00")
+                    try:
+                        _, bit = _exp_golomb(header, 0)
+                        slice_type, _ = _exp_golomb(header, bit)
+                    except ValueError:
+                        break
+                    kind = "PBI"[slice_type % 5] if slice_type % 5 < 3 else "?"
+            types[int(packet.pts)] = kind or "?"
+    except av.error.FFmpegError:
+        return {}
+    finally:
+        container.close()
+    return {index: types[pts] for index, pts in enumerate(sorted(types))}
+
+
 def test_b_frames_known_from_the_decoded_pictures(tmp_path, clip):
     # the tracker takes the picture type from the decoder as the frames pass: the same B-frames
-    # as frame_types() reads from the slice headers in a separate pass over the file
-    from trackkit.drone_path import _is_b_frame, _picture, frame_types
+    # as the slice headers say (read by an independent parser in a separate pass over the file)
+    from trackkit.drone_path import _is_b_frame, _picture
     from trackkit.video import VideoWriter, read_frames
 
     video = tmp_path / "types.mp4"
     with VideoWriter(video, FPS, crf=23, gop=30) as writer:
         for image in clip[0][:16]:
             writer.write(image)
-    types = frame_types(video)
+    types = _slice_header_types(video)
     with read_frames(video, raw=True) as reader:
         decoded = {f.index: (_is_b_frame(f.image), _picture(f.image).b_frame) for f in reader}
     assert sorted(decoded) == sorted(types) and any(kind == "B" for kind in types.values())

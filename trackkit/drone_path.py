@@ -475,8 +475,8 @@ _I_PICTURE = 1  # AV_PICTURE_TYPE_I: an intra-coded frame (a keyframe)
 
 
 def _is_b_frame(frame: Any) -> bool:
-    """Whether a decoded ``av.VideoFrame`` is a B-frame (the type :func:`frame_types` reads from
-    the slice headers; the decoder reports it with the picture, no second pass over the file)."""
+    """Whether a decoded ``av.VideoFrame`` is a B-frame (the slice headers' type, which the
+    decoder reports with the picture: no second pass over the file)."""
     try:
         return int(frame.pict_type) == _B_PICTURE
     except (AttributeError, TypeError, ValueError):
@@ -606,71 +606,6 @@ def _frame_count_hint(video: Any) -> int | None:
         except ValueError:
             return None
     return len(video[0])
-
-
-def _exp_golomb(data: bytes, bit: int) -> tuple[int, int]:
-    """Unsigned exp-Golomb code at ``bit`` of ``data``: (value, next bit)."""
-    zeros = 0
-    while bit < len(data) * 8 and not (data[bit >> 3] >> (7 - (bit & 7))) & 1:
-        zeros += 1
-        bit += 1
-    bit += 1
-    value = 0
-    for _ in range(zeros):
-        if bit >= len(data) * 8:
-            raise ValueError("truncated exp-Golomb code")
-        value = (value << 1) | ((data[bit >> 3] >> (7 - (bit & 7))) & 1)
-        bit += 1
-    return (1 << zeros) - 1 + value, bit
-
-
-def frame_types(path: str | os.PathLike) -> dict[int, str]:
-    """Picture type (``"I"``, ``"P"``, ``"B"``) of every frame of an H.264 video, by frame index.
-
-    Read from the slice headers of the packets (demuxing only, no decoding); the tracker takes
-    the same type from the decoded pictures (``av.VideoFrame.pict_type``) as they pass. A B-frame of a
-    low-bitrate clip may show a 2-3 px disc where it is in a neighbouring reference frame (the
-    encoder copies the block), so the tracker trusts B-frame detections less. Other codecs, or
-    streams this parser does not understand, give an empty dict (every frame trusted alike).
-    """
-    import av
-
-    try:
-        container = av.open(str(path))
-    except (av.error.FFmpegError, OSError):
-        return {}
-    try:
-        stream = container.streams.video[0]
-        if stream.codec_context.name != "h264":
-            return {}
-        extradata = stream.codec_context.extradata or b""
-        length_size = (extradata[4] & 3) + 1 if len(extradata) > 4 and extradata[0] == 1 else None
-        if length_size is None:
-            return {}
-        types: dict[int, str] = {}
-        for packet in container.demux(stream):
-            if packet.size == 0 or packet.pts is None:
-                continue
-            data = bytes(packet)
-            offset, kind = 0, None
-            while offset + length_size < len(data) and kind is None:
-                size = int.from_bytes(data[offset:offset + length_size], "big")
-                nal = data[offset + length_size:offset + length_size + size]
-                offset += length_size + size
-                if nal and (nal[0] & 0x1F) in (1, 5):
-                    header = nal[1:16].replace(b"\x00\x00\x03", b"\x00\x00")
-                    try:
-                        _, bit = _exp_golomb(header, 0)
-                        slice_type, _ = _exp_golomb(header, bit)
-                    except ValueError:
-                        break
-                    kind = "PBI"[slice_type % 5] if slice_type % 5 < 3 else "?"
-            types[int(packet.pts)] = kind or "?"
-    except av.error.FFmpegError:
-        return {}
-    finally:
-        container.close()
-    return {index: types[pts] for index, pts in enumerate(sorted(types))}
 
 
 class _Warp:
