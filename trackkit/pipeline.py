@@ -505,7 +505,7 @@ class _NearReviewCopies:
         self._pool = futures.ThreadPoolExecutor(max_workers=self.settings.jobs,
                                                 thread_name_prefix=f"review-copy-{throw.id}")
 
-    def start(self, role: str, release_time: float) -> None:
+    def _start(self, role: str, release_time: float) -> None:
         """Encode ``role``'s copy around ``release_time`` (s, its clock; NaN: unknown)."""
         video = self.throw.videos.get(role)
         if video is None or role in self.jobs:
@@ -522,7 +522,7 @@ class _NearReviewCopies:
             track = tracks.get(role)
             release = float(getattr(track, "release_time", math.nan)) if track is not None else math.nan
             if math.isfinite(release) or role in self.collectors:
-                self.start(role, release)
+                self._start(role, release)
 
     def _make(self, role: str, video: Path, start: float | None, stop: float) -> Path:
         from trackkit.video import transcode_review_copy
@@ -550,7 +550,7 @@ class _NearReviewCopies:
         return copies
 
     def close(self) -> None:
-        """Stop the encoding thread (after the copies started) and free the kept frames."""
+        """Stop the encoding threads (once the started copies are done) and free the kept frames."""
         self._pool.shutdown(wait=True)
         self.collectors = {}
 
