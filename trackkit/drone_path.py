@@ -836,7 +836,7 @@ def track_drone_path(
                    leave=False, disable=None)
     # B-frames are known from the decoded pictures themselves (``pict_type``) as they come
     tracker = _DiscTracker(ground_map, release_xy=release_xy, release_height=release_height, settings=settings,
-                           weak=set(), label=label, markers=None if markers is None else np.asarray(markers, float))
+                           label=label, markers=None if markers is None else np.asarray(markers, float))
     try:
         for k, pts, image in source:
             if bar is not None:
@@ -864,15 +864,15 @@ class _DiscTracker:
     """
 
     def __init__(self, ground_map: Any, *, release_xy: np.ndarray, release_height: float,
-                 settings: DroneTrackSettings, weak: set[int], label: str,
-                 markers: np.ndarray | None = None) -> None:
+                 settings: DroneTrackSettings, label: str, markers: np.ndarray | None = None) -> None:
         self.ground_map = ground_map
         # (M, 2) field m of the ground control markers (cones): never a landed disc
         self.markers = np.zeros((0, 2)) if markers is None else np.asarray(markers, dtype=np.float64).reshape(-1, 2)
         self.release_xy = release_xy
         self.release_height = release_height
         self.settings = settings
-        self.weak = weak
+        # the B-frames seen so far (their detections are trusted less), from the decoded pictures
+        self.weak: set[int] = set()
         self.label = label
         self.warp = _Warp(ground_map)
         self.keep = max(settings.reference_offsets)
@@ -2060,7 +2060,7 @@ def _drone_pass(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any, h
         release_xy, release_height, settings = tracking
         growing = _GrowingGroundMap(count, ground0.ground_h, camera, height, size)
         tracker = _DiscTracker(growing, release_xy=release_xy, release_height=release_height, settings=settings,
-                               weak=set(), label=label, markers=[(g.x, g.y) for g in gcps])
+                               label=label, markers=[(g.x, g.y) for g in gcps])
     pending: deque[tuple[int, float, Any]] = deque()
     highest_strided = 0  # the last strided frame whose registration has been attempted
 

@@ -720,11 +720,15 @@ def _parallax_heights(trajectory, path: DronePath) -> tuple[np.ndarray, np.ndarr
     measured release (pitch, speed) then changes the heights' amplitude, not their timing
     (benchmarks/bench_drone.py measures the effect).
     """
-    t, z = trajectory.t, trajectory.position[:, 2]
+    stretch = _landing_stretch(trajectory, path)
+    return trajectory.t * stretch, trajectory.position[:, 2]
+
+
+def _landing_stretch(trajectory, path: DronePath) -> float:
+    """Factor on the simulated time axis that puts its landing at the drone's (1: not landed)."""
     if path.landed and len(path) and np.isfinite(path.t[-1]) and path.t[-1] > 0.5:
-        stretch = float(np.clip(path.t[-1] / trajectory.t[-1], 0.5, 2.0))
-        return t * stretch, z
-    return t, z
+        return float(np.clip(path.t[-1] / trajectory.t[-1], 0.5, 2.0))
+    return 1.0
 
 
 def _shaped_path(path: DronePath, ground_map: Any, trajectory, *, settings: DroneTrackSettings,
@@ -743,7 +747,7 @@ def _shaped_path(path: DronePath, ground_map: Any, trajectory, *, settings: Dron
     shape = (trajectory.t, trajectory.position[:, :2], trajectory.release.yaw)
     fitted = path.with_height(ground_map, heights, settings=settings, release_height=release_height, shape=shape,
                               nuisance=nuisance)
-    if heights[0] is trajectory.t or not np.isfinite(fitted.heading):
+    if _landing_stretch(trajectory, path) == 1.0 or not np.isfinite(fitted.heading):
         return fitted
     plain = path.with_height(ground_map, (trajectory.t, trajectory.position[:, 2]), settings=settings,
                              release_height=release_height, shape=shape, nuisance=nuisance)
@@ -947,8 +951,8 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
         label = "drone path heading aligned with a simulated flight" + (f" ({shape_note})" if shape_note else "")
         try:
             for _ in range(max(iterations, 1)):
-                shape_release = replace(shape_release, yaw=math.radians(params["yaw_deg"].value)
-                                        if np.isfinite(params["yaw_deg"].value) else path.heading)
+                if not np.isfinite(params["yaw_deg"].value):  # the heading follows the drone's fit
+                    shape_release = replace(shape_release, yaw=path.heading)
                 flight = simulate(disc, shape_release, wind)
                 path = _shaped_path(path, ground.ground_map, flight, settings=settings.drone,
                                     release_height=throw.release_height,

@@ -423,13 +423,14 @@ def _frame_candidates(image: NDArray, background: NDArray, area_min: float, area
     """
     # exposure gain changes from frame to frame: compare with the background scaled to it
     scaled = {} if scaled is None else scaled
-    if "level" not in scaled:
+    if "level" not in scaled:  # the background's level, once per search
         scaled["level"] = float(np.median(background[::8, ::8])) + 1e-3
-    gain = round(float(np.median(image[::8, ::8])) / scaled["level"], 3)
+    level = scaled["level"]
+    gain = round(float(np.median(image[::8, ::8])) / level, 3)
     if gain not in scaled:
         if len(scaled) > 64:  # exposure drifting through many gains: keep the memory bounded
             scaled.clear()
-            scaled["level"] = float(np.median(background[::8, ::8])) + 1e-3
+            scaled["level"] = level
         scaled[gain] = cv2.convertScaleAbs(background, alpha=gain)
     diff = cv2.absdiff(image, scaled[gain])
     noise = 1.48 * float(np.median(diff[::8, ::8])) + 1.0
