@@ -477,6 +477,28 @@ def test_review_frames_make_the_transcoded_copy_without_a_second_decode(clips, t
     assert numbers == source_index and len(numbers) > 5
 
 
+def test_review_frames_halve_yuv420p_planes_to_their_two_by_two_means():
+    from trackkit.video import _halve_yuv420p
+
+    rng = np.random.default_rng(7)
+    planes = rng.integers(0, 256, size=(H * 3 // 2, W), dtype=np.uint8)
+    frame = av.VideoFrame.from_ndarray(planes, format="yuv420p")
+    half = _halve_yuv420p(frame)
+    assert half.shape == (H * 3 // 4, W // 2) and half.dtype == np.uint8
+
+    def means(plane):  # the oracle: each output sample is the mean of its 2 x 2 block
+        h, w = plane.shape
+        return plane.reshape(h // 2, 2, w // 2, 2).astype(float).mean(axis=(1, 3))
+
+    y, u, v = planes[:H], planes[H:H + H // 4].reshape(H // 2, W // 2), planes[H + H // 4:].reshape(H // 2, W // 2)
+    chroma = half[H // 2:].reshape(2, H // 4, W // 4)
+    for got, source in ((half[:H // 2], y), (chroma[0], u), (chroma[1], v)):
+        assert np.abs(got - means(source)).max() <= 0.5 + 1e-9  # rounded, never further
+    # and it decodes as the same picture PyAV's own area downscale makes, to within rounding
+    reference = frame.reformat(width=W // 2, height=H // 2, format="yuv420p", interpolation="AREA").to_ndarray()
+    assert np.abs(half.astype(int) - reference).max() <= 2
+
+
 def test_review_frames_keep_and_cover_a_stretch(clips, tmp_path):
     frames = ReviewFrames(clips["cfr"], max_width=100)
     with read_frames(clips["cfr"], start=0.5, stop=0.8, tap=frames) as reader:

@@ -1448,9 +1448,11 @@ class ReviewFrames:
     max_width : int, default 480
         Width of the copy, px (aspect kept, sides even; never upscaled).
     interpolation : str, default "FAST_BILINEAR"
-        swscale filter of the downscale: fast bilinear costs about 0.3 ms a frame from 960x540
-        and 0.6 ms from 2704x1520 on one core (decoding the frame costs 1-5 ms); ``"AREA"``
-        (1.5 ms from 2704x1520) keeps a few-pixel object visible.
+        swscale filter of the downscale: fast bilinear costs about 0.2 ms a frame from 2704x1520
+        on one core (decoding the frame costs 1-5 ms); ``"AREA"`` (0.6 ms from 2704x1520, 0.9 ms
+        from 3840x2160) keeps a few-pixel object visible. A yuv420p frame exactly twice the
+        copy's size (the sample preset's 960x540 near and 1280x720 drone footage) is averaged
+        2 x 2 instead, whatever the filter (0.12-0.15 ms a frame against swscale's 0.22-0.30 ms).
 
     Notes
     -----
@@ -1474,8 +1476,12 @@ class ReviewFrames:
         if self._pts and pts <= self._pts[-1]:
             return  # a second pass over the same stretch adds nothing
         self._pts.append(float(pts))
-        self._pictures.append(frame.reformat(width=self.size[0], height=self.size[1], format="yuv420p",
-                                             interpolation=self.interpolation))
+        w, h = self.size
+        if frame.format.name == "yuv420p" and (frame.width, frame.height) == (2 * w, 2 * h):
+            self._pictures.append(_halve_yuv420p(frame))
+        else:
+            self._pictures.append(frame.reformat(width=w, height=h, format="yuv420p",
+                                                 interpolation=self.interpolation))
 
     def __len__(self) -> int:
         return len(self._pts)
@@ -1534,5 +1540,37 @@ class ReviewFrames:
                                             preset=preset)
         with writer:
             for t, picture in chosen:
+                if isinstance(picture, np.ndarray):
+                    picture = av.VideoFrame.from_ndarray(picture, format="yuv420p")
                 writer.write(picture, pts=origin + round(t / self.info.time_base) * self.info.time_base)
         return probe(dst)
+
+
+def _halve_yuv420p(frame: av.VideoFrame) -> np.ndarray:
+    """A yuv420p frame at half its size, as one I420 array.
+
+    Parameters
+    ----------
+    frame : av.VideoFrame
+        yuv420p, with even width and height and both halves even.
+
+    Returns
+    -------
+    ndarray, shape (3 * H / 4, W / 2), uint8
+        The luma plane at (H/2, W/2), then the two chroma planes at (H/4, W/4) each, stacked as
+        ``av.VideoFrame.from_ndarray(..., format="yuv420p")`` takes them.
+
+    Notes
+    -----
+    Each output sample is the mean of its 2 x 2 source samples (OpenCV's area filter, whose
+    exact 2x path is a few SIMD instructions per pixel): the filter an area or bilinear downscale
+    by two amounts to, at a third of the cost of PyAV's ``reformat`` at 960x540, where the
+    review copy's tee was a visible part of a small throw's recording time.
+    """
+    w, h = frame.width // 2, frame.height // 2
+    out = np.empty((h * 3 // 2, w), dtype=np.uint8)
+    chroma = out[h:].reshape(2, h // 2, w // 2)  # I420: U then V, each (h/2, w/2) packed
+    for plane, target in zip(frame.planes, (out[:h], chroma[0], chroma[1])):
+        source = np.frombuffer(plane, np.uint8).reshape(plane.height, plane.line_size)[:, :plane.width]
+        cv2.resize(source, (target.shape[1], target.shape[0]), dst=target, interpolation=cv2.INTER_AREA)
+    return out
