@@ -133,24 +133,31 @@ TRAINING = [dict(seed=501), dict(seed=502), dict(seed=503, handedness="left", st
             dict(seed=506, handedness="left", style="backhand"), dict(seed=507),
             dict(seed=508, handedness="right", style="forehand"),
             # at the real cameras' size: the fits are tighter there, the model errors are not
-            dict(seed=601, preset="full", throws=2)]
+            dict(seed=601, preset="full", throws=2), dict(seed=602, preset="full", throws=3)]
 #: Percentile of |error| / fitted sigma over the training throws that sets a coverage factor: the
 #: 95th, not the 90th, so that the 90 % coverage holds on throws the calibration never saw (a
 #: 90th percentile of ~30 ratios moves by ~20 % between samples).
 CALIBRATION_PERCENTILE = 95
 
 
-def _floor_and_factor(abs_err: np.ndarray, sigma: np.ndarray) -> tuple[float, float]:
+def _floor_and_factor(abs_err: np.ndarray, sigma: np.ndarray, groups: np.ndarray, *,
+                      floors: bool = True) -> tuple[float, float]:
     """Model-error floor and coverage factor giving the narrowest median reported uncertainty.
 
-    For floors from 0 to the 95th percentile of |error| (41 steps) the factor is the
-    CALIBRATION_PERCENTILE of |error| / hypot(sigma, floor) (at least 1.645); the pair whose
-    ``factor * hypot(sigma, floor)`` has the smallest median wins.
+    For floors from 0 to the 95th percentile of |error| (41 steps) the factor is the largest,
+    over the training groups (the render presets: sample-size and real-size footage), of the
+    group's CALIBRATION_PERCENTILE of |error| / hypot(sigma, floor), and at least 1.645; the pair
+    whose ``factor * hypot(sigma, floor)`` has the smallest median wins. Taking the worst group
+    keeps the real-size throws covered: their fits are tighter (smaller sigma) but their model
+    errors are not, and in a pooled percentile the fewer real-size throws are outvoted. With
+    ``floors=False`` only the factor is fitted (floor 0).
     """
     best = None
-    for floor in np.linspace(0.0, float(np.percentile(abs_err, 95)), 41):
+    for floor in np.linspace(0.0, float(np.percentile(abs_err, 95)), 41 if floors else 1):
         total = np.hypot(sigma, floor)
-        factor = max(float(np.percentile(abs_err / total, CALIBRATION_PERCENTILE)), 1.645)
+        ratio = abs_err / total
+        factor = max([float(np.percentile(ratio[groups == g], CALIBRATION_PERCENTILE)) for g in np.unique(groups)]
+                     + [1.645])
         score = float(np.median(factor * total))
         if best is None or score < best[0] - 1e-12:
             best = (score, floor, factor)
@@ -159,7 +166,7 @@ def _floor_and_factor(abs_err: np.ndarray, sigma: np.ndarray) -> tuple[float, fl
 
 def _calibrate(cache: Path, count: int, render: bool) -> dict:
     """Coverage factor per parameter from training renders (`TRAINING`: seeds 501..508, 4 sample
-    throws each, and seed 601, 2 throws at full size), the first ``count`` throws."""
+    throws each, and seeds 601 and 602, 2 and 3 throws at full size), the first ``count`` throws."""
     from trackkit.release import COVERAGE_FACTORS, MODEL_ERROR_FLOORS
     rows = []
     for spec in TRAINING:
@@ -171,7 +178,7 @@ def _calibrate(cache: Path, count: int, render: bool) -> dict:
         folder = _session(cache, f"train_{spec['seed']}", render, throws=throws, preset=preset,
                           handedness=hand, style=style, **spec)
         if folder is not None:
-            rows += _measure_session(folder, hand, style, timing=False)
+            rows += [dict(row, group=preset) for row in _measure_session(folder, hand, style, timing=False)]
     out = {"throws": len(rows)}
     for name in RELEASE_PARAMETERS:
         err = np.array([r[name] for r in rows], float)
@@ -183,7 +190,10 @@ def _calibrate(cache: Path, count: int, render: bool) -> dict:
         sigma = np.sqrt(np.maximum(total ** 2 - floor ** 2, 0.0))
         ok = np.isfinite(err) & np.isfinite(sigma) & (sigma > 0)
         z = np.abs(err[ok]) / sigma[ok]
-        floor_fit = _floor_and_factor(np.abs(err[ok]), sigma[ok]) if ok.any() else (None, None)
+        groups = np.array([r["group"] for r in rows])
+        # the spin's errors are relative (%), and release.py has no relative floor: factor only
+        floor_fit = (_floor_and_factor(np.abs(err[ok]), sigma[ok], groups[ok], floors=not name.startswith("spin"))
+                     if ok.any() else (None, None))
         out[name] = {"measured": int(ok.sum()),
                      "factor_p90": round(float(np.percentile(z, 90)), 3) if ok.any() else None,
                      f"factor_p{CALIBRATION_PERCENTILE}": (round(float(np.percentile(z, CALIBRATION_PERCENTILE)), 3)

@@ -59,31 +59,33 @@ FIT_WINDOW = 0.15
 #: Factor applied to each fitted 1-sigma uncertainty so that the reported uncertainty
 #: (``*_unc``) covers the true error in >= 90 % of throws: the 95th percentile (a margin over
 #: the 90th, so that the coverage holds on throws the calibration never saw) of |error| / fitted
-#: sigma over training renders (``bench_release.py --calibrate 34``: seeds never benchmarked;
+#: sigma over training renders (``bench_release.py --calibrate 45``: seeds never benchmarked;
 #: train_501..508, 4 sample-size throws each: right backhand 501, 502, 505, 507; left forehand
-#: 503; right forehand 504, 508; left backhand 506; and train_601, 2 throws at the real cameras'
-#: 2704x1520, where the fits are tighter but the model errors are not; 32 of 34 with spin), never
-#: below the Gaussian 1.645. The fitted sigmas are the fits' covariances scaled by their reduced
-#: chi-square, plus :data:`MODEL_ERROR_FLOORS` in quadrature (calibrated with the factor); a
-#: factor well above 2 (roll 3.4, spin 3.0) measures model errors the covariance does not carry.
-#: See docs/estimators.md.
+#: 503; right forehand 504, 508; left backhand 506; and train_601 and train_602, 2 and 3 throws
+#: at the real cameras' 2704x1520, where the fits are tighter but the model errors are not; 35 of
+#: 37 with spin), taken in each of the two sizes separately and the larger kept (pooled, the 5
+#: real-size throws were outvoted and their coverage fell to 0.6), never below the Gaussian
+#: 1.645. The fitted sigmas are the fits' covariances scaled by their reduced chi-square, plus
+#: :data:`MODEL_ERROR_FLOORS` in quadrature (calibrated with the factor); a factor well above 2
+#: (pitch 3.2, roll 3.3, spin 3.1) measures model errors the covariance does not carry. See
+#: docs/estimators.md.
 COVERAGE_FACTORS = {
-    "speed_mps": 2.15,
-    "pitch_deg": 2.80,
-    "nose_deg": 1.69,
-    "roll_deg": 3.42,
-    "yaw_deg": 1.645,
-    "spin_radps": 3.03,
-    "spin_frames_per_rev": 3.02,
+    "speed_mps": 2.202,
+    "pitch_deg": 3.172,
+    "nose_deg": 1.683,
+    "roll_deg": 3.306,
+    "yaw_deg": 1.655,
+    "spin_radps": 3.091,
+    "spin_frames_per_rev": 3.074,
 }
 #: Model error (1-sigma, CSV units) added in quadrature to a fit's sigma before the coverage
 #: factor: the error the fits' covariances do not carry (on the training throws the
 #: multi-camera speed sigmas are 0.04-0.12 m/s against errors up to 0.38 m/s; nose carries the
 #: ground camera's silhouette bias). Chosen with the factor on the same training throws as the
-#: pair giving the narrowest median reported uncertainty at 95 % training coverage
-#: (``bench_release.py --calibrate``); none where a floor did not narrow it (pitch, roll) and
-#: none for the spin (its floor would be relative).
-MODEL_ERROR_FLOORS = {"speed_mps": 0.060, "nose_deg": 0.928, "yaw_deg": 0.050}
+#: pair giving the narrowest median reported uncertainty at 95 % training coverage in each size
+#: (``bench_release.py --calibrate``); none where a floor did not narrow it (pitch) and none for
+#: the spin (its floor would be relative).
+MODEL_ERROR_FLOORS = {"speed_mps": 0.058, "nose_deg": 1.147, "roll_deg": 0.170, "yaw_deg": 0.057}
 
 
 @dataclass(frozen=True)
