@@ -140,11 +140,44 @@ TRAINING = [dict(seed=501), dict(seed=502), dict(seed=503, handedness="left", st
 CALIBRATION_PERCENTILE = 95
 
 
+def _session_offset_rms(err: np.ndarray, sessions: np.ndarray) -> float:
+    """RMS over training sessions of each session's own systematic error (method of moments).
+
+    A session has one disc, one colour, one scene and one set of cameras, and its throws' errors
+    share an offset (the side camera's centroid bias depends on the disc's colour, for one): the
+    mean square of the per-session mean errors, less the part their throws' scatter explains
+    (``var / n``). Sessions of one throw add no information and are left out.
+
+    Parameters
+    ----------
+    err : ndarray, shape (N,)
+        Signed errors (finite).
+    sessions : ndarray, shape (N,)
+        Each error's session name.
+
+    Returns
+    -------
+    float
+        Same units as `err`; 0 when the scatter explains the session means.
+    """
+    means, noise = [], []
+    for name in np.unique(sessions):
+        e = err[sessions == name]
+        if len(e) >= 2:
+            means.append(float(np.mean(e)))
+            noise.append(float(np.var(e, ddof=1)) / len(e))
+    if not means:
+        return 0.0
+    return float(np.sqrt(max(0.0, float(np.mean(np.square(means))) - float(np.mean(noise)))))
+
+
 def _floor_and_factor(abs_err: np.ndarray, sigma: np.ndarray, groups: np.ndarray, *,
-                      floors: bool = True) -> tuple[float, float]:
+                      floors: bool = True, lowest: float = 0.0) -> tuple[float, float]:
     """Model-error floor and coverage factor giving the narrowest median reported uncertainty.
 
-    For floors from 0 to the 95th percentile of |error| (41 steps) the factor is the largest,
+    For floors from `lowest` (the sessions' systematic error, :func:`_session_offset_rms`: a
+    floor below it would let the few training sessions' offsets stand for every session's) to
+    the 95th percentile of |error| (41 steps) the factor is the largest,
     over the training groups (the render presets: sample-size and real-size footage), of the
     group's CALIBRATION_PERCENTILE of |error| / hypot(sigma, floor), and at least 1.645; the pair
     whose ``factor * hypot(sigma, floor)`` has the smallest median wins. Taking the worst group
@@ -153,7 +186,8 @@ def _floor_and_factor(abs_err: np.ndarray, sigma: np.ndarray, groups: np.ndarray
     ``floors=False`` only the factor is fitted (floor 0).
     """
     best = None
-    for floor in np.linspace(0.0, float(np.percentile(abs_err, 95)), 41 if floors else 1):
+    lowest = float(lowest) if floors else 0.0
+    for floor in np.linspace(lowest, max(lowest, float(np.percentile(abs_err, 95))), 41 if floors else 1):
         total = np.hypot(sigma, floor)
         ratio = abs_err / total
         factor = max([float(np.percentile(ratio[groups == g], CALIBRATION_PERCENTILE)) for g in np.unique(groups)]
@@ -191,15 +225,18 @@ def _calibrate(cache: Path, count: int, render: bool) -> dict:
         ok = np.isfinite(err) & np.isfinite(sigma) & (sigma > 0)
         z = np.abs(err[ok]) / sigma[ok]
         groups = np.array([r["group"] for r in rows])
+        sessions = np.array([r["session"] for r in rows])
+        offset = _session_offset_rms(err[ok], sessions[ok]) if ok.any() else 0.0
         # the spin's errors are relative (%), and release.py has no relative floor: factor only
-        floor_fit = (_floor_and_factor(np.abs(err[ok]), sigma[ok], groups[ok], floors=not name.startswith("spin"))
-                     if ok.any() else (None, None))
+        floor_fit = (_floor_and_factor(np.abs(err[ok]), sigma[ok], groups[ok], floors=not name.startswith("spin"),
+                                       lowest=offset) if ok.any() else (None, None))
         out[name] = {"measured": int(ok.sum()),
                      "factor_p90": round(float(np.percentile(z, 90)), 3) if ok.any() else None,
                      f"factor_p{CALIBRATION_PERCENTILE}": (round(float(np.percentile(z, CALIBRATION_PERCENTILE)), 3)
                                                            if ok.any() else None),
                      "coverage_now": (round(float(np.mean(np.abs(err[ok]) <= COVERAGE_FACTORS[name] * np.hypot(
                          sigma[ok], floor))), 3) if ok.any() else None),
+                     "session_offset_rms": round(offset, 4),
                      "floor_and_factor": floor_fit,
                      "z": [round(float(v), 2) for v in np.sort(z)]}
     return out

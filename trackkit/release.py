@@ -67,13 +67,13 @@ FIT_WINDOW = 0.15
 #: real-size throws were outvoted and their coverage fell to 0.6), never below the Gaussian
 #: 1.645. The fitted sigmas are the fits' covariances scaled by their reduced chi-square, plus
 #: :data:`MODEL_ERROR_FLOORS` in quadrature (calibrated with the factor); a factor well above 2
-#: (pitch 3.2, roll 3.3, spin 3.1) measures model errors the covariance does not carry. See
+#: (pitch 3.2, roll 2.7, spin 3.1) measures model errors the covariance does not carry. See
 #: docs/estimators.md.
 COVERAGE_FACTORS = {
-    "speed_mps": 2.202,
+    "speed_mps": 2.138,
     "pitch_deg": 3.172,
-    "nose_deg": 1.683,
-    "roll_deg": 3.306,
+    "nose_deg": 1.673,
+    "roll_deg": 2.662,
     "yaw_deg": 1.655,
     "spin_radps": 3.091,
     "spin_frames_per_rev": 3.074,
@@ -83,9 +83,11 @@ COVERAGE_FACTORS = {
 #: multi-camera speed sigmas are 0.04-0.12 m/s against errors up to 0.38 m/s; nose carries the
 #: ground camera's silhouette bias). Chosen with the factor on the same training throws as the
 #: pair giving the narrowest median reported uncertainty at 95 % training coverage in each size
-#: (``bench_release.py --calibrate``); none where a floor did not narrow it (pitch) and none for
-#: the spin (its floor would be relative).
-MODEL_ERROR_FLOORS = {"speed_mps": 0.058, "nose_deg": 1.147, "roll_deg": 0.170, "yaw_deg": 0.057}
+#: (``bench_release.py --calibrate``), and never below the RMS of the training sessions' own
+#: systematic errors (a session shares one disc, colour, scene and camera set: roll 0.50 deg,
+#: nose 0.13 deg, speed 0.026 m/s); none where neither asks for one (pitch) and none for the spin
+#: (its floor would be relative).
+MODEL_ERROR_FLOORS = {"speed_mps": 0.061, "nose_deg": 1.156, "roll_deg": 0.505, "yaw_deg": 0.057}
 
 
 @dataclass(frozen=True)
