@@ -75,6 +75,10 @@ __all__ = [
 #: px: drone frames wider than this are registered on a copy this wide (the sample preset's width)
 REGISTRATION_WORK_WIDTH = 1280
 
+#: px: landing candidates this close to the edge of the picture or of an anchor frame's are not
+#: the disc (the bilinear warp's margin of 2 px plus the disc's radius)
+_EDGE_PX = 4
+
 #: ``height`` argument: None (the release height throughout), metres, ``f(tau) -> z`` with tau
 #: the seconds since release, or ``(t, z)`` arrays of a simulated path.
 HeightProfile = None | float | Callable[[np.ndarray], np.ndarray] | tuple[np.ndarray, np.ndarray]
@@ -156,8 +160,12 @@ class DroneTrackSettings:
         Frames a stationary candidate must be seen in (against the frames of the last detection)
         before it is taken as the landed disc.
     landing_spread : float
-        Half-width of the landing search corridor per unit of its length (the fade and the
-        turn move the disc sideways from the straight extrapolation).
+        Half-width of the landing search corridor per unit of its length along its axis (the
+        extrapolation of the last detections, bent with their curvature: the fade and the turn
+        move the disc sideways from it).
+    curve_window : float
+        s of the last detections whose sideways acceleration bends the landing search corridor
+        (:func:`_landing_curve`).
     marker_radius : float
         m: landing candidates this close to a ground control marker (a cone) are not the disc
         (other_305: a cone near the corridor's edge scored against the fixed background and was
@@ -190,9 +198,10 @@ class DroneTrackSettings:
     shape_offset_sigma: float = 0.05
     smooth_window: int = 5
     max_fill: int = 6
-    landing_search: float = 2.0
+    landing_search: float = 3.0
     landing_frames: int = 4
-    landing_spread: float = 0.3
+    landing_spread: float = 0.4
+    curve_window: float = 1.0
     marker_radius: float = 0.5
 
     def __post_init__(self) -> None:
@@ -1015,12 +1024,12 @@ class _DiscTracker:
         velocity = np.polyfit(times - times[-1], points, 1)[0]  # px/s
         last_pts, last_px = found[-1][1], found[-1][2]
         elapsed = min(pts - last_pts, settings.landing_search)
-        reach = last_px + 1.15 * velocity * elapsed
-        length = float(np.linalg.norm(reach - last_px))
+        curve = _landing_curve(found, velocity, elapsed, settings)
+        length = float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())
         scale = _pixel_scale(ground_map, k, last_px)
         margin = settings.gate_m / scale + 3.0
         half = settings.landing_spread * length + margin
-        lo, hi = np.minimum(last_px, reach) - half, np.maximum(last_px, reach) + half
+        lo, hi = curve.min(axis=0) - half, curve.max(axis=0) + half
         roi = _clip_roi((lo + hi) / 2, float(np.max(hi - lo)) / 2, self.size)
         if roi is None:
             return False
@@ -1032,17 +1041,16 @@ class _DiscTracker:
         disc_area = math.pi * (settings.disc_diameter / 2 / scale) ** 2
         blobs = detect_blobs(score, threshold, origin=(roi[0], roi[1]), min_area=1,
                              max_area=int(12 * disc_area + 30), luma=luma, floor=floor)[:20]
-        direction = (reach - last_px) / max(length, 1e-9)
         match_m = max(settings.outlier_m, 1.5 * scale)
         seen = []
         for blob in blobs:
-            offset = blob.centre - last_px
-            along = float(offset @ direction)
-            across = abs(float(direction[0] * offset[1] - direction[1] * offset[0]))
+            along, across = _along_curve(blob.centre, curve)
             if not (-margin <= along <= length + margin and across <= settings.landing_spread * max(along, 0) + margin):
                 continue
             xy = ground_map.pixel_to_field(k, blob.centre[None], 0.0)[0]
             if np.linalg.norm(xy - self.release_xy) <= settings.thrower_radius:
+                continue
+            if not self._inside_anchor(k, blob.centre, xy):
                 continue
             if len(self.markers) and np.min(np.linalg.norm(self.markers - xy, axis=1)) <= settings.marker_radius:
                 continue
@@ -1091,6 +1099,27 @@ class _DiscTracker:
         logger.debug("%s: %s", self.label, self.note)
         self.landed = True
         self.done = True
+        return True
+
+    def _inside_anchor(self, k: int, pixel: np.ndarray, xy: np.ndarray) -> bool:
+        """Whether frame k and every anchor frame see the ground point ``xy`` (field m, z = 0; at
+        ``pixel`` in frame k) at least ``_EDGE_PX`` inside their picture.
+
+        Where a drifting drone brings new ground in at the image's edge, the anchor frames did
+        not see it: their patch there is the replicated border, and the residual against it is
+        a stationary blob along the edge (other_305: the bottom edge, v = 718 of 720, taken for
+        the landing 6.5 m from it).
+        """
+        w, h = self.size
+        inside = lambda px: _EDGE_PX <= px[0] <= w - 1 - _EDGE_PX and _EDGE_PX <= px[1] <= h - 1 - _EDGE_PX
+        if not inside(pixel):
+            return False
+        for r in self.anchor:
+            if r == k:
+                continue
+            seen = self.ground_map.field_to_pixel(r, xy[None])[0]
+            if not (np.all(np.isfinite(seen)) and inside(seen)):
+                return False
         return True
 
     def _moving_on(self, candidate: dict, last_xy: np.ndarray, match_m: float) -> bool:
@@ -1285,6 +1314,59 @@ def _acquire_step(image, buffer, warp, ground_map, k, pts, chains, ring, release
     best = min(complete, key=lambda c: steadiness(c) + 0.25 * miss_distance(c))
     logger.debug("acquired the disc at frame %d (%d candidate chains)", best[0][0], len(complete))
     return [(e[0], e[1], e[2]) for e in best]
+
+
+def _landing_curve(found: Sequence[tuple[int, float, np.ndarray]], velocity: np.ndarray, elapsed: float,
+                   settings: DroneTrackSettings, samples: int = 17) -> np.ndarray:
+    """The axis of the landing search corridor: where the lost disc may have gone, (samples, 2) px.
+
+    ``last + 1.15 v tau + a_perp tau**2 / 2`` for ``tau`` in ``[0, elapsed]`` s: the straight
+    extrapolation of the last detections (``velocity``, px/s; +15 % along it, as the disc may
+    slow down less than assumed) bent by the sideways part ``a_perp`` of the acceleration of a
+    quadratic fit over the last ``curve_window`` s of detections (``found``: (frame, pts,
+    pixel)). A disc lost late in its flight keeps turning (the fade): on the benchmark throws
+    lost 0.8-2.6 s before landing, the landing lay 0.33-0.56 of the distance along a straight
+    corridor off its axis (outside ``landing_spread`` = 0.3), and 5-53 px from this curve's
+    point at the landing time, on the side of the track's own curvature in every case. The
+    bend is left out when the detections span less than half ``curve_window`` (the curvature
+    is not measured), and capped at half the corridor's length sideways.
+    """
+    last_pts, last_px = found[-1][1], np.asarray(found[-1][2], dtype=np.float64)
+    tau = np.linspace(0.0, max(float(elapsed), 0.0), samples)
+    recent = [(p, px) for _, p, px in found if p >= last_pts - settings.curve_window]
+    bend = np.zeros(2)
+    speed = float(np.linalg.norm(velocity))
+    if len(recent) >= 6 and last_pts - recent[0][0] >= 0.5 * settings.curve_window and speed > 0:
+        t = np.array([p for p, _ in recent]) - last_pts
+        acceleration = 2.0 * np.polyfit(t, np.array([px for _, px in recent]), 2)[0]  # px/s^2
+        direction = velocity / speed
+        bend = acceleration - (acceleration @ direction) * direction
+        reach = 1.15 * speed * tau[-1]
+        sideways = 0.5 * float(np.linalg.norm(bend)) * tau[-1] ** 2
+        if sideways > 0.5 * reach:
+            bend *= 0.5 * reach / sideways
+    return last_px + 1.15 * tau[:, None] * velocity + 0.5 * (1.15 * tau[:, None]) ** 2 * bend
+
+
+def _along_curve(point: np.ndarray, curve: np.ndarray) -> tuple[float, float]:
+    """(distance along ``curve`` (M, 2) to the foot of ``point`` (2,), distance from it), px.
+
+    Before the curve's start the distance along is negative (the straight line back)."""
+    a, b = curve[:-1], curve[1:]
+    ab = b - a
+    length2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
+    s = np.clip(np.einsum("ij,ij->i", point - a, ab) / length2, 0.0, 1.0)
+    feet = a + s[:, None] * ab
+    distance = np.linalg.norm(point - feet, axis=1)
+    i = int(np.argmin(distance))
+    cumulative = np.concatenate([[0.0], np.cumsum(np.sqrt(length2))])
+    if i == 0 and s[0] == 0.0:
+        # behind the start: signed distance along the first segment's direction
+        first = ab[0] / math.sqrt(length2[0])
+        offset = point - a[0]
+        along = float(offset @ first)
+        return along, abs(float(first[0] * offset[1] - first[1] * offset[0]))
+    return float(cumulative[i] + s[i] * math.sqrt(length2[i])), float(distance[i])
 
 
 def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
