@@ -19,8 +19,9 @@ from calibration.camera import Camera
 from calibration.drone import DroneGroundMap
 from calibration.synthetic import drifting_drone_cameras, grass_texture
 from simcore import ReleaseParameters, Wind, load_disc, simulate
-from trackkit.drone_path import (DroneTrackSettings, _ArrayPicture, ShapeNuisance, detect_blobs, release_from_shape, release_from_track,
-                                 residual_score, track_drone_path)
+from trackkit.drone_path import (DroneTrackSettings, _ArrayPicture, _DiscTracker, _along_curve, _landing_curve,
+                                 ShapeNuisance, detect_blobs, release_from_shape, release_from_track, residual_score,
+                                 track_drone_path)
 
 W, H = 1280, 720
 FOCAL = 1430.0  # ~7 cm per pixel on the ground from 100 m: the disc is ~3 px wide
@@ -611,3 +612,84 @@ def test_no_landing_on_a_ground_marker(clip):
     path = track_drone_path((images, pts), ground_map_of(cameras), height=(truth.t, truth.position[:, 2]),
                             markers=[truth.landing_point])
     assert path.ok and not path.landed and "landing not seen" in path.message
+
+
+def _turning_track(t: np.ndarray) -> np.ndarray:
+    """(N, 2) px of a disc flying at 120 px/s along +u and accelerating sideways (+v) at 80 px/s^2."""
+    return np.column_stack([100.0 + 120.0 * t, 300.0 + 40.0 * t**2])
+
+
+def test_landing_corridor_bends_with_the_tracks_curvature():
+    # a disc lost while it keeps turning (the fade): 2 s after its last detection it is 0.39 of
+    # the way along the straight extrapolation off it (the benchmark's lost throws: 0.33-0.56,
+    # outside the former 0.3 corridor); the bent corridor's axis passes within 0.2 of the way
+    settings = DroneTrackSettings()
+    t = np.arange(0.0, 1.5, 1 / 30)
+    found = [(i, float(ti), px) for i, (ti, px) in enumerate(zip(t, _turning_track(t)))]
+    # the velocity as the landing search fits it: a line through the last detections
+    velocity = np.polyfit(t[-7:] - t[-1], _turning_track(t)[-7:], 1)[0]
+    later = _turning_track(np.array([t[-1] + 2.0]))[0]
+    straight = found[-1][2] + np.outer([0.0, 1.0], 1.15 * 2.0 * velocity)
+    straight_along, straight_across = _along_curve(later, straight)
+    along, across = _along_curve(later, _landing_curve(found, velocity, 2.0, settings))
+    assert straight_across / straight_along > 0.35
+    assert across / along < 0.2 and across < 0.55 * straight_across
+    # too short a stretch of detections to measure the curvature: the corridor stays straight
+    short = _landing_curve(found[-4:], velocity, 2.0, settings)
+    assert np.allclose(short, straight[0] + np.linspace(0.0, 1.0, len(short))[:, None] * (straight[1] - straight[0]))
+
+
+def test_along_curve_before_the_start_is_negative():
+    curve = np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 0.0]])
+    assert _along_curve(np.array([15.0, 3.0]), curve) == pytest.approx((15.0, 3.0))
+    assert _along_curve(np.array([-4.0, 2.0]), curve) == pytest.approx((-4.0, 2.0))
+
+
+class _ScaledGround:
+    """A ground map of a still drone: field m = pixel * 0.08 in every frame."""
+
+    frame_count = 1000
+
+    def pixel_to_field(self, k, pixels, height=0.0):
+        return np.asarray(pixels, dtype=np.float64) * 0.08
+
+    def field_to_pixel(self, k, xy):
+        return np.asarray(xy, dtype=np.float64)[..., :2] / 0.08
+
+
+def _lost_tracker(flying):
+    """A tracker whose flight track (20 px/frame along +u up to frame 9) was lost, with the
+    landing search's corridor blobs ``flying`` ((frame, pixel) pairs) of frames 10-12."""
+    tracker = _DiscTracker(_ScaledGround(), release_xy=np.zeros(2), release_height=1.5,
+                           settings=DroneTrackSettings(), label="test")
+    tracker.size = (1280, 720)
+    tracker.track = [(k, k / 30, np.array([100.0 + 20 * k, 300.0])) for k in range(10)]
+    tracker.track += [(k, k / 30, None) for k in range(10, 13)]
+    tracker.missed, tracker.lost = 3, True
+    tracker.flying = [(k, k / 30, np.asarray(px, float), np.asarray(px, float) * 0.08) for k, px in flying]
+    return tracker
+
+
+def test_the_flight_track_is_taken_up_again_from_the_landing_search():
+    # the disc (other_304: a dull disc the rolling background loses) seen flying on in the
+    # corridor in three frames in a row, beside a stationary blob it flies past
+    on = [(k, (100.0 + 19 * k, 301.0)) for k in (10, 11, 12)]
+    still = [(k, (330.0, 300.0)) for k in (10, 11, 12)]
+    tracker = _lost_tracker(on + still)
+    last_xy = np.array([280.0, 300.0]) * 0.08
+    assert tracker._resume_flight(12, None, last_xy, 20 * 30 * 0.08, 0.08)
+    assert not tracker.lost and tracker.missed == 0 and tracker.resumed == [10]
+    assert [f for f, _, px in tracker.track if px is not None] == list(range(13))
+    assert np.allclose(tracker.track[-1][2], on[-1][1])
+
+
+def test_a_stationary_or_too_fast_blob_does_not_take_up_the_track():
+    last_xy = np.array([280.0, 300.0]) * 0.08
+    still = [(k, (330.0, 300.0)) for k in (10, 11, 12)]
+    assert not _lost_tracker(still)._resume_flight(12, None, last_xy, 20 * 30 * 0.08, 0.08)
+    # three times the disc's last speed: not the disc
+    fast = [(k, (280.0 + 60 * (k - 9), 300.0)) for k in (10, 11, 12)]
+    assert not _lost_tracker(fast)._resume_flight(12, None, last_xy, 20 * 30 * 0.08, 0.08)
+    # moving back towards the last detection: not the disc flying on
+    back = [(k, (400.0 - 19 * (k - 9), 300.0)) for k in (10, 11, 12)]
+    assert not _lost_tracker(back)._resume_flight(12, None, last_xy, 20 * 30 * 0.08, 0.08)

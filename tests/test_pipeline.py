@@ -266,3 +266,36 @@ def test_drone_heading_uncertainty_covers_the_landing_time_stretch():
     assert landed.heading_unc == pytest.approx(math.hypot(0.005, 0.03))
     unlanded = _shaped_path(Path(False), None, trajectory, settings=None, release_height=1.5, nuisance=None)
     assert unlanded.heading == 0.0 and unlanded.heading_unc == pytest.approx(0.005)
+
+
+def test_score_against_truth_scores_no_landing_for_a_path_that_did_not_land(tmp_path):
+    # throw 01's drone path landed; throw 02's ended in flight (lost, left the image): the run
+    # reports no measured landing for it (comparison.csv's measured_landing_x empty), and its
+    # last point, where the track ended, is not scored as a landing
+    from trackkit.columns import RELEASE_PARAMETERS
+    from trackkit.pipeline import score_against_truth
+
+    session, out = tmp_path / "session", tmp_path / "out"
+    session.mkdir()
+    out.mkdir()
+    values = {name: 1.0 for name in RELEASE_PARAMETERS}
+    release = pd.DataFrame([{"throw": "01", **values}, {"throw": "02", **values}])
+    release.to_csv(session / "truth.csv", index=False)
+    release.to_csv(out / "release.csv", index=False)
+    t = np.linspace(0.0, 2.0, 21)
+    (out / "paths").mkdir()
+    for throw in ("01", "02"):
+        (session / "throws" / throw / "truth").mkdir(parents=True)
+        pd.DataFrame({"t": t, "x": 10.0 * t, "y": 0.0 * t}).to_csv(session / "throws" / throw / "truth" / "path.csv",
+                                                                   index=False)
+        end = 21 if throw == "01" else 11  # 02: tracked for the first second only
+        pd.DataFrame({"t": t[:end], "x": 10.0 * t[:end] + 0.1, "y": 0.0 * t[:end]}).to_csv(
+            out / "paths" / f"{throw}_measured.csv", index=False)
+    pd.DataFrame({"throw": ["01", "02"], "measured_landing_x": [20.1, np.nan], "measured_landing_y": [0.0, np.nan],
+                  "drone_yaw_deg": [1.0, 1.0], "release_time_drone_s": [0.5, 0.5]}).to_csv(out / "comparison.csv",
+                                                                                           index=False)
+    scores = score_against_truth(session, out)
+    assert scores["01"]["landing_error_m"] == pytest.approx(0.1)
+    assert math.isnan(scores["02"]["landing_error_m"])
+    # the tracked stretch is still scored
+    assert scores["02"]["path_rms_m"] == pytest.approx(0.1)

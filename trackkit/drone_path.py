@@ -905,6 +905,10 @@ class _DiscTracker:
         # every blob of the landing search since the last detection, (frame, pts, field xy at z = 0):
         # a stationary candidate that the disc is seen moving on from is a compression ghost
         self.corridor: list[tuple[int, float, np.ndarray]] = []
+        # the same blobs with their pixels, (frame, pts, pixel, field xy at z = 0), of the last
+        # three frames: three in a row moving on at flight speed are the disc, found again
+        self.flying: list[tuple[int, float, np.ndarray, np.ndarray]] = []
+        self.resumed: list[int] = []
         self.keyframes: set[int] = set()
         self.lost = False
         self.note = ""
@@ -962,6 +966,7 @@ class _DiscTracker:
                     self.missed = 0
                     self.candidates = []
                     self.corridor = []
+                    self.flying = []
                     self._set_anchor(k, image)
                     stop = _stopped(track, ground_map, settings)
                     if stop is not None:
@@ -1055,6 +1060,7 @@ class _DiscTracker:
             if len(self.markers) and np.min(np.linalg.norm(self.markers - xy, axis=1)) <= settings.marker_radius:
                 continue
             self.corridor.append((k, pts, xy))
+            self.flying.append((k, pts, blob.centre, xy))
             match = min(self.candidates, key=lambda c: float(np.linalg.norm(c["xy"] - xy)), default=None)
             if match is not None and np.linalg.norm(match["xy"] - xy) <= match_m and match["last"] != k:
                 match["points"].append(xy)
@@ -1070,6 +1076,9 @@ class _DiscTracker:
         self.candidates = [c for c in self.candidates if k - c["last"] <= 2]
         last_frame = found[-1][0]
         last_xy = ground_map.pixel_to_field(last_frame, last_px[None], 0.0)[0]
+        self.flying = [entry for entry in self.flying if entry[0] >= k - 2]
+        if self._resume_flight(k, image, last_xy, float(np.linalg.norm(velocity)) * scale, scale):
+            return False
         confirmed = []
         for c in self.candidates:
             if len(c["points"]) < settings.landing_frames or c.get("ghost") or c["held"]:
@@ -1099,6 +1108,74 @@ class _DiscTracker:
         logger.debug("%s: %s", self.label, self.note)
         self.landed = True
         self.done = True
+        return True
+
+    def _resume_flight(self, k: int, image: Any, last_xy: np.ndarray, last_speed: float, scale: float) -> bool:
+        """Take up the flight track again where the landing search sees the disc flying on.
+
+        Against the fixed background of the landing search a faint disc can still score where
+        the rolling background (``k - 4``, ``k - 8``) loses it: its picture there overlaps its
+        own earlier, as faint, pictures (other_304: a dull red disc lost after 7 detections at
+        frame 35, seen in the corridor in frames 37-45 moving on at 17 m/s, while a stationary
+        blob it flew past was taken for its landing at frame 42, 59 m short). Three corridor
+        blobs in frames ``k - 2``, ``k - 1``, ``k`` are the disc when each step moves away from
+        the last detection ``last_xy`` (field m, z = 0) at ``min_speed`` up to 1.15 times the
+        last speed ``last_speed`` (m/s; + 2 m/s) and the two steps agree as in the acquisition
+        (constant velocity within 15 % plus 1.5 px, ``scale`` m/px). They go into the track
+        as detections and the flight tracking goes on from frame k.
+
+        Returns
+        -------
+        bool
+            True when the track was taken up again.
+        """
+        settings = self.settings
+        by_frame = {f: [e for e in self.flying if e[0] == f] for f in (k - 2, k - 1, k)}
+        if not all(by_frame.values()):
+            return False
+        fastest = 1.15 * last_speed + 2.0
+        best = None
+        for a in by_frame[k - 2]:
+            for b in by_frame[k - 1]:
+                dt1 = b[1] - a[1]
+                step1 = b[3] - a[3]
+                speed1 = float(np.linalg.norm(step1)) / max(dt1, 1e-9)
+                if not settings.min_speed <= speed1 <= fastest:
+                    continue
+                if not np.linalg.norm(a[3] - last_xy) < np.linalg.norm(b[3] - last_xy):
+                    continue
+                for c in by_frame[k]:
+                    dt2 = c[1] - b[1]
+                    step2 = c[3] - b[3]
+                    speed2 = float(np.linalg.norm(step2)) / max(dt2, 1e-9)
+                    if not settings.min_speed <= speed2 <= fastest:
+                        continue
+                    if not np.linalg.norm(b[3] - last_xy) < np.linalg.norm(c[3] - last_xy):
+                        continue
+                    miss = float(np.linalg.norm(c[3] - (b[3] + step1 * dt2 / max(dt1, 1e-9))))
+                    if miss > 0.15 * speed1 * dt2 + 1.5 * scale:
+                        continue
+                    if best is None or miss < best[0]:
+                        best = (miss, (a, b, c))
+        if best is None:
+            return False
+        index = {f: i for i, (f, _, _) in enumerate(self.track)}
+        chain = best[1]
+        if not all(e[0] in index for e in chain):
+            return False
+        for f, p, pixel, _ in chain:
+            self.track[index[f]] = (f, p, np.asarray(pixel, dtype=np.float64))
+        gap = (_last_found(self.track[:index[chain[0][0]]])[0], chain[0][0])
+        logger.debug("%s: the disc found flying on at frames %d-%d in the landing search (lost after frame %d)",
+                     self.label, chain[0][0], k, gap[0])
+        self.resumed.append(int(chain[0][0]))
+        self.missed = 0
+        self.lost = False
+        self.end_reason = ""
+        self.candidates = []
+        self.corridor = []
+        self.flying = []
+        self._set_anchor(k, image)
         return True
 
     def _inside_anchor(self, k: int, pixel: np.ndarray, xy: np.ndarray) -> bool:
@@ -1212,6 +1289,10 @@ class _DiscTracker:
             message = (self.end_reason or "the clip ended before the disc stopped") + ": landing not seen"
             message += f" (track cut at frame {int(frames[found][-1])})" if found.any() else ""
 
+        if self.resumed:
+            resumed = (f"disc found again flying on at frame{'s' if len(self.resumed) > 1 else ''} "
+                       f"{', '.join(map(str, self.resumed))} after it was lost")
+            message = "; ".join(m for m in (resumed, message) if m)
         if weak_note:
             message = "; ".join(m for m in (message, weak_note) if m)
         path = DronePath(t=np.full(len(frames), np.nan), xy=np.full((len(frames), 2), np.nan), pixels=pixels,

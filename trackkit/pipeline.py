@@ -61,6 +61,9 @@ COMPARISON_EXTRA_COLUMNS: tuple[str, ...] = (
     "flight_time_s", "path_points", "release_time_drone_s", "drone_yaw_deg", "drone_yaw_unc_deg", "measured_source",
 )
 _CACHE_FORMAT = 1
+#: comparison.csv columns measured at the landing: NaN when the drone did not see the disc land
+_LANDING_COLUMNS = ("measured_length_m", "length_error_m", "lateral_error_m", "landing_distance_m",
+                    "measured_landing_x", "measured_landing_y")
 _DRONE_YAW_FLOOR_DEG = 0.3  # systematic floor of the drone heading (registration, parallax)
 #: rad/s per m/s: spin of a nominal throw (an advance ratio of the study's throws, ~5 rad/s per m/s)
 _NOMINAL_SPIN_PER_SPEED = 5.2
@@ -1027,6 +1030,14 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
         compare_reason = f"no measured path: {drone_reason}"
         if trajectory is None:
             compare_reason += f"; {sim_reason}"
+    landing_reason = ""
+    if source == "drone" and path is not None and not path.landed:
+        # the drone did not see the disc land (lost, left the image, the clip ended): the path's
+        # last point is where the track ended, not a landing, so nothing measured at the landing
+        # is reported (the path RMS over the tracked stretch stands)
+        for name in _LANDING_COLUMNS:
+            comparison[name] = float("nan")
+        landing_reason = f"landing not measured: {path.message or 'the drone did not see the disc land'}"
     timings["compare_s"] = time.perf_counter() - clock
 
     # ---- rows and status
@@ -1041,7 +1052,7 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
     release_row[STATUS] = "ok" if not missing_core else ("failed" if len(missing_core) == len(core) else "partial")
     release_row[MESSAGE] = _grouped_reasons({n: params[n].reason or "not measured"
                                              for n in RELEASE_PARAMETERS if not np.isfinite(params[n].value)})
-    problems = [r for r in (compare_reason, mc_reason) if r]
+    problems = [r for r in (compare_reason, landing_reason, mc_reason) if r]
     comparison[STATUS] = "ok" if not problems else ("failed" if measured is None and trajectory is None else "partial")
     comparison[MESSAGE] = "; ".join(problems + notes)
     status = "ok" if release_row[STATUS] == "ok" and comparison[STATUS] == "ok" else (
@@ -1446,7 +1457,8 @@ def score_against_truth(session_dir: str | Path, out_dir: str | Path) -> dict[st
     dict
         Throw -> ``{<parameter>_error: measured - true (CSV units), path_rms_m: RMS distance of
         the measured path from the true one at the same time since release (each on its own
-        release estimate, over the measured points), landing_error_m, drone_yaw_error_deg,
+        release estimate, over the measured points), landing_error_m (NaN when the run measured no
+        landing: ``measured_landing_x`` empty in comparison.csv), drone_yaw_error_deg,
         release_time_error_s (drone clock)}``; NaN where not measured.
 
     Raises
@@ -1488,8 +1500,12 @@ def score_against_truth(session_dir: str | Path, out_dir: str | Path) -> dict[st
                 ty = np.interp(tau, true_path["t"], true_path["y"])
                 distance = np.hypot(measured["x"].to_numpy() - tx, measured["y"].to_numpy() - ty)
                 row["path_rms_m"] = float(np.sqrt(np.mean(distance**2)))
-                landing = true_path[["x", "y"]].to_numpy()[-1]
-                row["landing_error_m"] = float(np.hypot(*(measured[["x", "y"]].to_numpy()[-1] - landing)))
+                # only a measured landing is scored: a path that did not reach the landing (no
+                # measured_landing_x in comparison.csv) ends where the track ended
+                landed = throw in comparison.index and np.isfinite(comparison.loc[throw, "measured_landing_x"])
+                if landed:
+                    landing = true_path[["x", "y"]].to_numpy()[-1]
+                    row["landing_error_m"] = float(np.hypot(*(measured[["x", "y"]].to_numpy()[-1] - landing)))
         if throw in comparison.index and np.isfinite(comparison.loc[throw, "drone_yaw_deg"]):
             error = float(comparison.loc[throw, "drone_yaw_deg"]) - float(truth.loc[throw, "yaw_deg"])
             row["drone_yaw_error_deg"] = (error + 180.0) % 360.0 - 180.0
