@@ -962,6 +962,16 @@ class _DiscTracker:
                 track = self.track
                 status = _track_step(image, buffer, self.warp, ground_map, k, pts, track, self.missed, self.size,
                                      settings, self.weak, k in self.weak, self.release_xy)
+                if status == "found" and self._at_candidate(k, track[-1][2]):
+                    # the flight tracker found the disc where the landing search sees a stationary
+                    # candidate: the disc lies there, and the rolling background it is found against
+                    # has it in its earlier frames too (a jittery, partial residual that does not
+                    # show a stop); the landing search counts this frame instead of starting over
+                    # with the landed disc in its fixed background (sample_102/03: found in frames
+                    # 170, 174, 175, 178-181 after its landing at 168, each restarting the search,
+                    # until the clip ended "before the disc stopped")
+                    track[-1] = (k, pts, None)
+                    status = "missed"
                 if status == "found":
                     self.missed = 0
                     self.candidates = []
@@ -1177,6 +1187,15 @@ class _DiscTracker:
         self.flying = []
         self._set_anchor(k, image)
         return True
+
+    def _at_candidate(self, k: int, pixel: np.ndarray) -> bool:
+        """Whether ``pixel`` (frame k) lies on a landing candidate (not a ghost) of the search."""
+        if not self.candidates:
+            return False
+        scale = _pixel_scale(self.ground_map, k, pixel)
+        match_m = max(self.settings.outlier_m, 1.5 * scale)
+        xy = self.ground_map.pixel_to_field(k, np.asarray(pixel, dtype=np.float64)[None], 0.0)[0]
+        return any(not c.get("ghost") and np.linalg.norm(c["xy"] - xy) <= match_m for c in self.candidates)
 
     def _inside_anchor(self, k: int, pixel: np.ndarray, xy: np.ndarray) -> bool:
         """Whether frame k and every anchor frame see the ground point ``xy`` (field m, z = 0; at
