@@ -909,6 +909,8 @@ class _DiscTracker:
         # three frames: three in a row moving on at flight speed are the disc, found again
         self.flying: list[tuple[int, float, np.ndarray, np.ndarray]] = []
         self.resumed: list[int] = []
+        # frames whose detection was the landing hypothesis of _track_step (not the gated prediction)
+        self.hypotheses: list[int] = []
         self.keyframes: set[int] = set()
         self.lost = False
         self.note = ""
@@ -962,6 +964,11 @@ class _DiscTracker:
                 track = self.track
                 status = _track_step(image, buffer, self.warp, ground_map, k, pts, track, self.missed, self.size,
                                      settings, self.weak, k in self.weak, self.release_xy)
+                if status == "landing?":
+                    # a blob on the way back to the last detection, taken for the disc landed while
+                    # unseen: a landing only once the stop is seen (see finish)
+                    self.hypotheses.append(int(k))
+                    status = "found"
                 if status == "found" and self._at_candidate(k, track[-1][2]):
                     # the flight tracker found the disc where the landing search sees a stationary
                     # candidate: the disc lies there, and the rolling background it is found against
@@ -1295,6 +1302,17 @@ class _DiscTracker:
                              int((found & ~cleaned).sum()), frames[found & ~cleaned].tolist())
             pixels[~cleaned] = np.nan
             found = cleaned
+        if not landed and self.hypotheses and found.any():
+            # the track ended on detections taken for a landing (a blob near the last detection
+            # after a miss) that was never seen to stop, nor did the disc fly on from there: not the
+            # disc (train_505/03: a stationary ghost 3 px behind the disc's last detection, 4 frames
+            # before it left the image, 'found' twice and left as the path's end, 2 m off it)
+            start = int(np.searchsorted(frames, self.hypotheses[-1]))
+            if int(found[start:].sum()) < settings.model_points:
+                logger.debug("%s: unconfirmed landing detections dropped (frames %s)", label,
+                             frames[start:][found[start:]].tolist())
+                found[start:] = False
+                pixels[~found] = np.nan
         # the path ends at its last kept detection (a rejected one is not where the disc was lost)
         end = int(np.flatnonzero(found)[-1]) + 1 if found.any() else len(found)
         if landed and end < len(found):
@@ -1531,7 +1549,8 @@ def _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, se
         if near.any():
             # the landing hypothesis: the candidate closest to the last detection
             index = int(np.argmin(np.where(near, np.linalg.norm(centres - last, axis=1), np.inf)))
-            best = blobs[index]
+            track.append((k, pts, blobs[index].centre))
+            return "landing?"
     if best is None:
         track.append((k, pts, None))
         return "missed"
