@@ -969,17 +969,35 @@ class _DiscTracker:
                     # unseen: a landing only once the stop is seen (see finish)
                     self.hypotheses.append(int(k))
                     status = "found"
-                if status == "found" and self._at_candidate(k, track[-1][2]):
+                candidate = None
+                if status == "found" and self.candidates:
+                    candidate, match_m, xy = self._candidate_at(k, track[-1][2])
+                if candidate is not None:
                     # the flight tracker found the disc where the landing search sees a stationary
                     # candidate: the disc lies there, and the rolling background it is found against
-                    # has it in its earlier frames too (a jittery, partial residual that does not
-                    # show a stop); the landing search counts this frame instead of starting over
+                    # has it in its earlier frames too (a jittery, partial residual that may not show
+                    # a stop). The frame counts for the candidate instead of restarting the search
                     # with the landed disc in its fixed background (sample_102/03: found in frames
                     # 170, 174, 175, 178-181 after its landing at 168, each restarting the search,
-                    # until the clip ended "before the disc stopped")
-                    track[-1] = (k, pts, None)
-                    status = "missed"
-                if status == "found":
+                    # until the clip ended "before the disc stopped"); a stop seen by the flight
+                    # tracker still ends the track as before
+                    candidate["points"].append(xy)
+                    candidate["xy"] = np.mean(candidate["points"], axis=0)
+                    candidate["last"] = k
+                    candidate["held"] &= k not in self.keyframes
+                    stop = _stopped(track, ground_map, settings)
+                    if stop is not None:
+                        self.landed = True
+                        del track[stop + 1:]
+                        self.done = True
+                        return False
+                    flight = [e for e in track if e[2] is not None and e[0] < candidate["first"]]
+                    if flight:
+                        last_frame, _, last_px = flight[-1]
+                        last_xy = ground_map.pixel_to_field(last_frame, last_px[None], 0.0)[0]
+                        if self._confirm_landing(last_frame, last_xy, match_m):
+                            return False
+                elif status == "found":
                     self.missed = 0
                     self.candidates = []
                     self.corridor = []
@@ -1096,36 +1114,7 @@ class _DiscTracker:
         self.flying = [entry for entry in self.flying if entry[0] >= k - 2]
         if self._resume_flight(k, image, last_xy, float(np.linalg.norm(velocity)) * scale, scale):
             return False
-        confirmed = []
-        for c in self.candidates:
-            if len(c["points"]) < settings.landing_frames or c.get("ghost") or c["held"]:
-                continue
-            if self._moving_on(c, last_xy, match_m):
-                c["ghost"] = True  # kept (so its blobs match it) but never the landing
-                logger.debug("%s: stationary blob first seen at frame %d is a ghost: the disc moves on from it",
-                             self.label, c["first"])
-                continue
-            confirmed.append(c)
-        if not confirmed:
-            return False
-        best = min(confirmed, key=lambda c: (c["first"], -len(c["points"])))
-        first = best["first"]
-        # the last detection already on the landing spot: the disc stopped there
-        if np.linalg.norm(last_xy - best["xy"]) <= match_m:
-            first = last_frame
-        index = next(i for i, (f, _, _) in enumerate(track) if f == first)
-        pixel = ground_map.field_to_pixel(first, best["xy"][None])[0]
-        track[index] = (first, track[index][1], pixel)
-        del track[index + 1:]
-        if first > last_frame + 1:
-            self.note = (f"landing found at frame {first} after the disc was lost in flight after frame "
-                         f"{last_frame} (frames {last_frame + 1}..{first - 1} not tracked)")
-        else:
-            self.note = f"landing found at frame {first} against the frames of the last detection"
-        logger.debug("%s: %s", self.label, self.note)
-        self.landed = True
-        self.done = True
-        return True
+        return self._confirm_landing(last_frame, last_xy, match_m)
 
     def _resume_flight(self, k: int, image: Any, last_xy: np.ndarray, last_speed: float, scale: float) -> bool:
         """Take up the flight track again where the landing search sees the disc flying on.
@@ -1195,14 +1184,52 @@ class _DiscTracker:
         self._set_anchor(k, image)
         return True
 
-    def _at_candidate(self, k: int, pixel: np.ndarray) -> bool:
-        """Whether ``pixel`` (frame k) lies on a landing candidate (not a ghost) of the search."""
-        if not self.candidates:
+    def _confirm_landing(self, last_frame: int, last_xy: np.ndarray, match_m: float) -> bool:
+        """Take the landing search's best confirmed candidate as the landing; True if there is one.
+
+        A candidate is confirmed once seen in ``landing_frames`` frames, unless it is a ghost
+        (:meth:`_moving_on`) or held for a later keyframe. ``last_frame`` and ``last_xy`` (field m,
+        z = 0) are the flight's last detection, ``match_m`` (m) a candidate's extent.
+        """
+        confirmed = []
+        for c in self.candidates:
+            if len(c["points"]) < self.settings.landing_frames or c.get("ghost") or c["held"]:
+                continue
+            if self._moving_on(c, last_xy, match_m):
+                c["ghost"] = True  # kept (so its blobs match it) but never the landing
+                logger.debug("%s: stationary blob first seen at frame %d is a ghost: the disc moves on from it",
+                             self.label, c["first"])
+                continue
+            confirmed.append(c)
+        if not confirmed:
             return False
+        best = min(confirmed, key=lambda c: (c["first"], -len(c["points"])))
+        first = best["first"]
+        # the last detection already on the landing spot: the disc stopped there
+        if np.linalg.norm(last_xy - best["xy"]) <= match_m:
+            first = last_frame
+        index = next(i for i, (f, _, _) in enumerate(self.track) if f == first)
+        pixel = self.ground_map.field_to_pixel(first, best["xy"][None])[0]
+        self.track[index] = (first, self.track[index][1], pixel)
+        del self.track[index + 1:]
+        if first > last_frame + 1:
+            self.note = (f"landing found at frame {first} after the disc was lost in flight after frame "
+                         f"{last_frame} (frames {last_frame + 1}..{first - 1} not tracked)")
+        else:
+            self.note = f"landing found at frame {first} against the frames of the last detection"
+        logger.debug("%s: %s", self.label, self.note)
+        self.landed = True
+        self.done = True
+        return True
+
+    def _candidate_at(self, k: int, pixel: np.ndarray) -> tuple[dict | None, float, np.ndarray]:
+        """(the landing candidate, not a ghost, that ``pixel`` of frame k lies on, or None; a
+        candidate's extent in m; the pixel's field point at z = 0)."""
         scale = _pixel_scale(self.ground_map, k, pixel)
         match_m = max(self.settings.outlier_m, 1.5 * scale)
         xy = self.ground_map.pixel_to_field(k, np.asarray(pixel, dtype=np.float64)[None], 0.0)[0]
-        return any(not c.get("ghost") and np.linalg.norm(c["xy"] - xy) <= match_m for c in self.candidates)
+        near = [c for c in self.candidates if not c.get("ghost") and np.linalg.norm(c["xy"] - xy) <= match_m]
+        return min(near, key=lambda c: float(np.linalg.norm(c["xy"] - xy)), default=None), match_m, xy
 
     def _inside_anchor(self, k: int, pixel: np.ndarray, xy: np.ndarray) -> bool:
         """Whether frame k and every anchor frame see the ground point ``xy`` (field m, z = 0; at
