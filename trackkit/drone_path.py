@@ -155,14 +155,17 @@ class DroneTrackSettings:
         Longest run of frames without a detection that is interpolated; longer gaps stay NaN.
     landing_search : float
         s after the last in-flight detection during which a disc that was lost in flight (too
-        faint against the grass, e.g. edge-on late in the flight) is looked for where it landed.
+        faint against the grass, e.g. edge-on late in the flight) is looked for where it landed
+        (3 s: on the benchmark throws lost in flight the disc landed 0.8-2.6 s after its last
+        detection; 2 s missed train_502/03, 503/03 and 507/04).
     landing_frames : int
         Frames a stationary candidate must be seen in (against the frames of the last detection)
         before it is taken as the landed disc.
     landing_spread : float
         Half-width of the landing search corridor per unit of its length along its axis (the
         extrapolation of the last detections, bent with their curvature: the fade and the turn
-        move the disc sideways from it).
+        move the disc sideways from it). 0.4: the lost throws' landings lay up to 0.36 of the
+        way off the bent axis (train_502/03; 0.29 other_305).
     curve_window : float
         s of the last detections whose sideways acceleration bends the landing search corridor
         (:func:`_landing_curve`).
@@ -1041,9 +1044,12 @@ class _DiscTracker:
         once it lies on the grass, but the tracker's rolling background (``k - d``) absorbs a
         stationary disc within a few frames. Here the background is fixed: the frames of the last
         detection (the minimum over them removes the disc's own ghosts), so a landed disc scores
-        in every later frame. Candidates are blobs in a corridor along the straight extrapolation
-        of the last detections (length: the last speed times the time since, +15 %; half-width
-        ``landing_spread`` of the distance along it); one seen at the same ground point in
+        in every later frame. Candidates are blobs in a corridor along the extrapolation of the
+        last detections bent with their curvature (:func:`_landing_curve`; length: the last speed
+        times the time since, +15 %; half-width ``landing_spread`` of the distance along it),
+        seen by every anchor frame (:meth:`_inside_anchor`); three of them moving on at flight
+        speed in consecutive frames are the disc still flying, and the flight track is taken up
+        again from them (:meth:`_resume_flight`). One candidate seen at the same ground point in
         ``landing_frames`` frames is the landed disc, and the first frame it was seen in is the
         landing, unless the disc is seen moving on from it (:meth:`_moving_on`): a disc still in
         flight leaves a stationary ghost where a keyframe (or another reference frame) caught it,
@@ -1083,9 +1089,13 @@ class _DiscTracker:
                              max_area=int(12 * disc_area + 30), luma=luma, floor=floor)[:20]
         match_m = max(settings.outlier_m, 1.5 * scale)
         seen = []
+        # a disc flying on lands ahead of its last detection: a stationary blob behind it (by more
+        # than a candidate's extent) is a ghost of the disc where it flew (train_505/03: 6 px
+        # behind, 'landed' there 15 m short after it left the image)
+        behind = max(2.0, match_m / scale)
         for blob in blobs:
             along, across = _along_curve(blob.centre, curve)
-            if not (-margin <= along <= length + margin and across <= settings.landing_spread * max(along, 0) + margin):
+            if not (-behind <= along <= length + margin and across <= settings.landing_spread * max(along, 0) + margin):
                 continue
             xy = ground_map.pixel_to_field(k, blob.centre[None], 0.0)[0]
             if np.linalg.norm(xy - self.release_xy) <= settings.thrower_radius:
@@ -1540,7 +1550,12 @@ def _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, se
     gate = (settings.gate_m + settings.gate_growth_m * missed) / scale
     if this_weak:
         gate = min(gate, settings.gate_m / scale)
-    if not (-gate < predicted[0] < w + gate and -gate < predicted[1] < h + gate):
+    # the disc has left once its predicted position is outside the picture by more than the
+    # base gate: the gate grown by misses would keep the track open at the edge, where blobs the
+    # disc left behind were taken for its landing (train_505/03 "landed" 15 m short, at the
+    # bottom edge it flew out of 4 frames after its last detection)
+    out = settings.gate_m / scale
+    if not (-out < predicted[0] < w + out and -out < predicted[1] < h + out):
         return "left"
     # the region covers the prediction and, after a miss, the way back to the last detection
     # (a disc that landed while it was not seen stops somewhere on that stretch)
