@@ -693,3 +693,33 @@ def test_a_stationary_or_too_fast_blob_does_not_take_up_the_track():
     # moving back towards the last detection: not the disc flying on
     back = [(k, (400.0 - 19 * (k - 9), 300.0)) for k in (10, 11, 12)]
     assert not _lost_tracker(back)._resume_flight(12, None, last_xy, 20 * 30 * 0.08, 0.08)
+
+
+class _RisingGround(_ScaledGround):
+    """A drone drifting so that the ground moves up the picture by 1 px per frame: frame r sees
+    at v what frame k sees at v + (k - r)."""
+
+    def pixel_to_field(self, k, pixels, height=0.0):
+        return (np.asarray(pixels, dtype=np.float64) + [0.0, k]) * 0.08
+
+    def field_to_pixel(self, k, xy):
+        return np.asarray(xy, dtype=np.float64)[..., :2] / 0.08 - [0.0, k]
+
+
+def test_a_landing_candidate_must_be_seen_by_the_anchor_frames():
+    # other_305: ground that came in at the bottom edge after the anchor frames (the frames of the
+    # last detection) scored against their replicated border and was taken for the landing
+    tracker = _DiscTracker(_RisingGround(), release_xy=np.zeros(2), release_height=1.5,
+                           settings=DroneTrackSettings(), label="test")
+    tracker.size = (1280, 720)
+    tracker.anchor = {12: None, 8: None, 4: None}
+    k = 20
+
+    def check(pixel):
+        pixel = np.asarray(pixel, dtype=np.float64)
+        return tracker._inside_anchor(k, pixel, tracker.ground_map.pixel_to_field(k, pixel[None])[0])
+
+    assert check((600.0, 690.0))  # anchor frame 4 saw it at v = 706
+    assert not check((600.0, 703.0))  # frame 4 saw it at v = 719, at its edge
+    assert not check((600.0, 717.0))  # at the edge of frame k itself
+    assert not check((2.0, 300.0))

@@ -210,7 +210,7 @@ class DroneTrackSettings:
     def __post_init__(self) -> None:
         if not self.reference_offsets or min(self.reference_offsets) < 1:
             raise ValueError(f"reference_offsets: expected positive frame offsets, got {self.reference_offsets!r}")
-        for name in ("disc_diameter", "acquire_radius", "gate_m", "release_window", "max_release_gap"):
+        for name in ("disc_diameter", "acquire_radius", "gate_m", "release_window", "max_release_gap", "curve_window"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"DroneTrackSettings.{name}: expected a positive number, got {value!r}")
@@ -1181,9 +1181,8 @@ class _DiscTracker:
             return False
         for f, p, pixel, _ in chain:
             self.track[index[f]] = (f, p, np.asarray(pixel, dtype=np.float64))
-        gap = (_last_found(self.track[:index[chain[0][0]]])[0], chain[0][0])
         logger.debug("%s: the disc found flying on at frames %d-%d in the landing search (lost after frame %d)",
-                     self.label, chain[0][0], k, gap[0])
+                     self.label, chain[0][0], k, _last_found(self.track[:index[chain[0][0]]])[0])
         self.resumed.append(int(chain[0][0]))
         self.missed = 0
         self.lost = False
@@ -1251,7 +1250,10 @@ class _DiscTracker:
         the landing 6.5 m from it).
         """
         w, h = self.size
-        inside = lambda px: _EDGE_PX <= px[0] <= w - 1 - _EDGE_PX and _EDGE_PX <= px[1] <= h - 1 - _EDGE_PX
+
+        def inside(px: np.ndarray) -> bool:
+            return bool(_EDGE_PX <= px[0] <= w - 1 - _EDGE_PX and _EDGE_PX <= px[1] <= h - 1 - _EDGE_PX)
+
         if not inside(pixel):
             return False
         for r in self.anchor:
@@ -1475,16 +1477,35 @@ def _landing_curve(found: Sequence[tuple[int, float, np.ndarray]], velocity: np.
                    settings: DroneTrackSettings, samples: int = 17) -> np.ndarray:
     """The axis of the landing search corridor: where the lost disc may have gone, (samples, 2) px.
 
-    ``last + 1.15 v tau + a_perp tau**2 / 2`` for ``tau`` in ``[0, elapsed]`` s: the straight
-    extrapolation of the last detections (``velocity``, px/s; +15 % along it, as the disc may
-    slow down less than assumed) bent by the sideways part ``a_perp`` of the acceleration of a
-    quadratic fit over the last ``curve_window`` s of detections (``found``: (frame, pts,
-    pixel)). A disc lost late in its flight keeps turning (the fade): on the benchmark throws
-    lost 0.8-2.6 s before landing, the landing lay 0.33-0.56 of the distance along a straight
-    corridor off its axis (outside ``landing_spread`` = 0.3), and 5-53 px from this curve's
-    point at the landing time, on the side of the track's own curvature in every case. The
-    bend is left out when the detections span less than half ``curve_window`` (the curvature
-    is not measured), and capped at half the corridor's length sideways.
+    ``last + 1.15 v tau + a_perp (1.15 tau)**2 / 2`` for ``tau`` in ``[0, elapsed]`` s: the
+    straight extrapolation of the last detections (``velocity``, px/s; +15 % along it, as the
+    disc may slow down less than assumed) bent by the sideways part ``a_perp`` of the
+    acceleration of a quadratic fit over the last ``curve_window`` s of detections (``found``:
+    (frame, pts, pixel)), as a function of the distance along (``1.15 |v| tau``): the disc slows
+    down, so it has turned that far at a shorter distance than the time would say. A disc lost
+    late in its flight keeps turning (the fade): on the benchmark throws lost 0.8-2.6 s before
+    landing, the landing lay 0.33-0.56 of the distance along a straight corridor off its axis
+    (outside the former ``landing_spread`` of 0.3), on the side of the track's own curvature in
+    every case, and 0.00-0.36 of the way off this curve. The bend is left out when the
+    detections span less than half ``curve_window`` (the curvature is not measured), and capped
+    at half the corridor's length sideways.
+
+    Parameters
+    ----------
+    found : sequence of (frame, pts, pixel)
+        The track's detections so far (pts in s, pixel (2,) px), the last one last.
+    velocity : ndarray, shape (2,)
+        px/s, the disc's image velocity at the last detection.
+    elapsed : float
+        s since the last detection (the corridor's reach in time).
+    settings : DroneTrackSettings
+    samples : int
+        Points of the returned polyline.
+
+    Returns
+    -------
+    ndarray, shape (samples, 2)
+        px, from the last detection (``elapsed`` = 0: every sample there).
     """
     last_pts, last_px = found[-1][1], np.asarray(found[-1][2], dtype=np.float64)
     tau = np.linspace(0.0, max(float(elapsed), 0.0), samples)
