@@ -75,6 +75,10 @@ __all__ = [
 #: px: drone frames wider than this are registered on a copy this wide (the sample preset's width)
 REGISTRATION_WORK_WIDTH = 1280
 
+#: px: landing candidates this close to the edge of the picture or of an anchor frame's are not
+#: the disc (the bilinear warp's margin of 2 px plus the disc's radius)
+_EDGE_PX = 4
+
 #: ``height`` argument: None (the release height throughout), metres, ``f(tau) -> z`` with tau
 #: the seconds since release, or ``(t, z)`` arrays of a simulated path.
 HeightProfile = None | float | Callable[[np.ndarray], np.ndarray] | tuple[np.ndarray, np.ndarray]
@@ -151,13 +155,20 @@ class DroneTrackSettings:
         Longest run of frames without a detection that is interpolated; longer gaps stay NaN.
     landing_search : float
         s after the last in-flight detection during which a disc that was lost in flight (too
-        faint against the grass, e.g. edge-on late in the flight) is looked for where it landed.
+        faint against the grass, e.g. edge-on late in the flight) is looked for where it landed
+        (3 s: on the benchmark throws lost in flight the disc landed 0.8-2.6 s after its last
+        detection; 2 s missed train_502/03, 503/03 and 507/04).
     landing_frames : int
         Frames a stationary candidate must be seen in (against the frames of the last detection)
         before it is taken as the landed disc.
     landing_spread : float
-        Half-width of the landing search corridor per unit of its length (the fade and the
-        turn move the disc sideways from the straight extrapolation).
+        Half-width of the landing search corridor per unit of its length along its axis (the
+        extrapolation of the last detections, bent with their curvature: the fade and the turn
+        move the disc sideways from it). 0.4: the lost throws' landings lay up to 0.36 of the
+        way off the bent axis (train_502/03; 0.29 other_305).
+    curve_window : float
+        s of the last detections whose sideways acceleration bends the landing search corridor
+        (:func:`_landing_curve`).
     marker_radius : float
         m: landing candidates this close to a ground control marker (a cone) are not the disc
         (other_305: a cone near the corridor's edge scored against the fixed background and was
@@ -190,15 +201,16 @@ class DroneTrackSettings:
     shape_offset_sigma: float = 0.05
     smooth_window: int = 5
     max_fill: int = 6
-    landing_search: float = 2.0
+    landing_search: float = 3.0
     landing_frames: int = 4
-    landing_spread: float = 0.3
+    landing_spread: float = 0.4
+    curve_window: float = 1.0
     marker_radius: float = 0.5
 
     def __post_init__(self) -> None:
         if not self.reference_offsets or min(self.reference_offsets) < 1:
             raise ValueError(f"reference_offsets: expected positive frame offsets, got {self.reference_offsets!r}")
-        for name in ("disc_diameter", "acquire_radius", "gate_m", "release_window", "max_release_gap"):
+        for name in ("disc_diameter", "acquire_radius", "gate_m", "release_window", "max_release_gap", "curve_window"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"DroneTrackSettings.{name}: expected a positive number, got {value!r}")
@@ -896,6 +908,12 @@ class _DiscTracker:
         # every blob of the landing search since the last detection, (frame, pts, field xy at z = 0):
         # a stationary candidate that the disc is seen moving on from is a compression ghost
         self.corridor: list[tuple[int, float, np.ndarray]] = []
+        # the same blobs with their pixels, (frame, pts, pixel, field xy at z = 0), of the last
+        # three frames: three in a row moving on at flight speed are the disc, found again
+        self.flying: list[tuple[int, float, np.ndarray, np.ndarray]] = []
+        self.resumed: list[int] = []
+        # frames whose detection was the landing hypothesis of _track_step (not the gated prediction)
+        self.hypotheses: list[int] = []
         self.keyframes: set[int] = set()
         self.lost = False
         self.note = ""
@@ -949,10 +967,44 @@ class _DiscTracker:
                 track = self.track
                 status = _track_step(image, buffer, self.warp, ground_map, k, pts, track, self.missed, self.size,
                                      settings, self.weak, k in self.weak, self.release_xy)
-                if status == "found":
+                if status == "landing?":
+                    # a blob on the way back to the last detection, taken for the disc landed while
+                    # unseen: a landing only once the stop is seen (see finish)
+                    self.hypotheses.append(int(k))
+                    status = "found"
+                candidate = None
+                if status == "found" and self.candidates:
+                    candidate, match_m, xy = self._candidate_at(k, track[-1][2])
+                if candidate is not None:
+                    # the flight tracker found the disc where the landing search sees a stationary
+                    # candidate: the disc lies there, and the rolling background it is found against
+                    # has it in its earlier frames too (a jittery, partial residual that may not show
+                    # a stop). The frame counts for the candidate instead of restarting the search
+                    # with the landed disc in its fixed background (sample_102/03: found in frames
+                    # 170, 174, 175, 178-181 after its landing at 168, each restarting the search,
+                    # until the clip ended "before the disc stopped"); a stop seen by the flight
+                    # tracker still ends the track as before
+                    candidate["points"].append(xy)
+                    candidate["xy"] = np.mean(candidate["points"], axis=0)
+                    candidate["last"] = k
+                    candidate["held"] &= k not in self.keyframes
+                    stop = _stopped(track, ground_map, settings)
+                    if stop is not None:
+                        self.landed = True
+                        del track[stop + 1:]
+                        self.done = True
+                        return False
+                    flight = [e for e in track if e[2] is not None and e[0] < candidate["first"]]
+                    if flight:
+                        last_frame, _, last_px = flight[-1]
+                        last_xy = ground_map.pixel_to_field(last_frame, last_px[None], 0.0)[0]
+                        if self._confirm_landing(last_frame, last_xy, match_m):
+                            return False
+                elif status == "found":
                     self.missed = 0
                     self.candidates = []
                     self.corridor = []
+                    self.flying = []
                     self._set_anchor(k, image)
                     stop = _stopped(track, ground_map, settings)
                     if stop is not None:
@@ -992,9 +1044,12 @@ class _DiscTracker:
         once it lies on the grass, but the tracker's rolling background (``k - d``) absorbs a
         stationary disc within a few frames. Here the background is fixed: the frames of the last
         detection (the minimum over them removes the disc's own ghosts), so a landed disc scores
-        in every later frame. Candidates are blobs in a corridor along the straight extrapolation
-        of the last detections (length: the last speed times the time since, +15 %; half-width
-        ``landing_spread`` of the distance along it); one seen at the same ground point in
+        in every later frame. Candidates are blobs in a corridor along the extrapolation of the
+        last detections bent with their curvature (:func:`_landing_curve`; length: the last speed
+        times the time since, +15 %; half-width ``landing_spread`` of the distance along it),
+        seen by every anchor frame (:meth:`_inside_anchor`); three of them moving on at flight
+        speed in consecutive frames are the disc still flying, and the flight track is taken up
+        again from them (:meth:`_resume_flight`). One candidate seen at the same ground point in
         ``landing_frames`` frames is the landed disc, and the first frame it was seen in is the
         landing, unless the disc is seen moving on from it (:meth:`_moving_on`): a disc still in
         flight leaves a stationary ghost where a keyframe (or another reference frame) caught it,
@@ -1015,12 +1070,12 @@ class _DiscTracker:
         velocity = np.polyfit(times - times[-1], points, 1)[0]  # px/s
         last_pts, last_px = found[-1][1], found[-1][2]
         elapsed = min(pts - last_pts, settings.landing_search)
-        reach = last_px + 1.15 * velocity * elapsed
-        length = float(np.linalg.norm(reach - last_px))
+        curve = _landing_curve(found, velocity, elapsed, settings)
+        length = float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())
         scale = _pixel_scale(ground_map, k, last_px)
         margin = settings.gate_m / scale + 3.0
         half = settings.landing_spread * length + margin
-        lo, hi = np.minimum(last_px, reach) - half, np.maximum(last_px, reach) + half
+        lo, hi = curve.min(axis=0) - half, curve.max(axis=0) + half
         roi = _clip_roi((lo + hi) / 2, float(np.max(hi - lo)) / 2, self.size)
         if roi is None:
             return False
@@ -1032,21 +1087,25 @@ class _DiscTracker:
         disc_area = math.pi * (settings.disc_diameter / 2 / scale) ** 2
         blobs = detect_blobs(score, threshold, origin=(roi[0], roi[1]), min_area=1,
                              max_area=int(12 * disc_area + 30), luma=luma, floor=floor)[:20]
-        direction = (reach - last_px) / max(length, 1e-9)
         match_m = max(settings.outlier_m, 1.5 * scale)
         seen = []
+        # a disc flying on lands ahead of its last detection: a stationary blob behind it (by more
+        # than a candidate's extent) is a ghost of the disc where it flew (train_505/03: 6 px
+        # behind, 'landed' there 15 m short after it left the image)
+        behind = max(2.0, match_m / scale)
         for blob in blobs:
-            offset = blob.centre - last_px
-            along = float(offset @ direction)
-            across = abs(float(direction[0] * offset[1] - direction[1] * offset[0]))
-            if not (-margin <= along <= length + margin and across <= settings.landing_spread * max(along, 0) + margin):
+            along, across = _along_curve(blob.centre, curve)
+            if not (-behind <= along <= length + margin and across <= settings.landing_spread * max(along, 0) + margin):
                 continue
             xy = ground_map.pixel_to_field(k, blob.centre[None], 0.0)[0]
             if np.linalg.norm(xy - self.release_xy) <= settings.thrower_radius:
                 continue
+            if not self._inside_anchor(k, blob.centre, xy):
+                continue
             if len(self.markers) and np.min(np.linalg.norm(self.markers - xy, axis=1)) <= settings.marker_radius:
                 continue
             self.corridor.append((k, pts, xy))
+            self.flying.append((k, pts, blob.centre, xy))
             match = min(self.candidates, key=lambda c: float(np.linalg.norm(c["xy"] - xy)), default=None)
             if match is not None and np.linalg.norm(match["xy"] - xy) <= match_m and match["last"] != k:
                 match["points"].append(xy)
@@ -1062,9 +1121,88 @@ class _DiscTracker:
         self.candidates = [c for c in self.candidates if k - c["last"] <= 2]
         last_frame = found[-1][0]
         last_xy = ground_map.pixel_to_field(last_frame, last_px[None], 0.0)[0]
+        self.flying = [entry for entry in self.flying if entry[0] >= k - 2]
+        if self._resume_flight(k, image, last_xy, float(np.linalg.norm(velocity)) * scale, scale):
+            return False
+        return self._confirm_landing(last_frame, last_xy, match_m)
+
+    def _resume_flight(self, k: int, image: Any, last_xy: np.ndarray, last_speed: float, scale: float) -> bool:
+        """Take up the flight track again where the landing search sees the disc flying on.
+
+        Against the fixed background of the landing search a faint disc can still score where
+        the rolling background (``k - 4``, ``k - 8``) loses it: its picture there overlaps its
+        own earlier, as faint, pictures (other_304: a dull red disc lost after 7 detections at
+        frame 35, seen in the corridor in frames 37-45 moving on at 17 m/s, while a stationary
+        blob it flew past was taken for its landing at frame 42, 59 m short). Three corridor
+        blobs in frames ``k - 2``, ``k - 1``, ``k`` are the disc when each step moves away from
+        the last detection ``last_xy`` (field m, z = 0) at ``min_speed`` up to 1.15 times the
+        last speed ``last_speed`` (m/s; + 2 m/s) and the two steps agree as in the acquisition
+        (constant velocity within 15 % plus 1.5 px, ``scale`` m/px). They go into the track
+        as detections and the flight tracking goes on from frame k.
+
+        Returns
+        -------
+        bool
+            True when the track was taken up again.
+        """
+        settings = self.settings
+        by_frame = {f: [e for e in self.flying if e[0] == f] for f in (k - 2, k - 1, k)}
+        if not all(by_frame.values()):
+            return False
+        fastest = 1.15 * last_speed + 2.0
+        best = None
+        for a in by_frame[k - 2]:
+            for b in by_frame[k - 1]:
+                dt1 = b[1] - a[1]
+                step1 = b[3] - a[3]
+                speed1 = float(np.linalg.norm(step1)) / max(dt1, 1e-9)
+                if not settings.min_speed <= speed1 <= fastest:
+                    continue
+                if not np.linalg.norm(a[3] - last_xy) < np.linalg.norm(b[3] - last_xy):
+                    continue
+                for c in by_frame[k]:
+                    dt2 = c[1] - b[1]
+                    step2 = c[3] - b[3]
+                    speed2 = float(np.linalg.norm(step2)) / max(dt2, 1e-9)
+                    if not settings.min_speed <= speed2 <= fastest:
+                        continue
+                    if not np.linalg.norm(b[3] - last_xy) < np.linalg.norm(c[3] - last_xy):
+                        continue
+                    miss = float(np.linalg.norm(c[3] - (b[3] + step1 * dt2 / max(dt1, 1e-9))))
+                    if miss > 0.15 * speed1 * dt2 + 1.5 * scale:
+                        continue
+                    if best is None or miss < best[0]:
+                        best = (miss, (a, b, c))
+        if best is None:
+            return False
+        index = {f: i for i, (f, _, _) in enumerate(self.track)}
+        chain = best[1]
+        if not all(e[0] in index for e in chain):
+            return False
+        for f, p, pixel, _ in chain:
+            self.track[index[f]] = (f, p, np.asarray(pixel, dtype=np.float64))
+        logger.debug("%s: the disc found flying on at frames %d-%d in the landing search (lost after frame %d)",
+                     self.label, chain[0][0], k, _last_found(self.track[:index[chain[0][0]]])[0])
+        self.resumed.append(int(chain[0][0]))
+        self.missed = 0
+        self.lost = False
+        self.end_reason = ""
+        self.candidates = []
+        self.corridor = []
+        self.flying = []
+        self._set_anchor(k, image)
+        return True
+
+    def _confirm_landing(self, last_frame: int, last_xy: np.ndarray, match_m: float) -> bool:
+        """Take the landing search's best confirmed candidate as the landing; True if there is one.
+
+        A candidate is confirmed once seen in ``landing_frames`` frames, unless it is a ghost
+        (:meth:`_moving_on`) or held for a later keyframe. ``last_frame`` and ``last_xy`` (field m,
+        z = 0) are the flight's last detection, ``match_m`` (m) a candidate's extent.
+        """
         confirmed = []
         for c in self.candidates:
-            if len(c["points"]) < settings.landing_frames or c.get("ghost") or c["held"]:
+            if len(c["points"]) < self.settings.landing_frames or c.get("ghost") or c["held"]:
                 continue
             if self._moving_on(c, last_xy, match_m):
                 c["ghost"] = True  # kept (so its blobs match it) but never the landing
@@ -1079,10 +1217,10 @@ class _DiscTracker:
         # the last detection already on the landing spot: the disc stopped there
         if np.linalg.norm(last_xy - best["xy"]) <= match_m:
             first = last_frame
-        index = next(i for i, (f, _, _) in enumerate(track) if f == first)
-        pixel = ground_map.field_to_pixel(first, best["xy"][None])[0]
-        track[index] = (first, track[index][1], pixel)
-        del track[index + 1:]
+        index = next(i for i, (f, _, _) in enumerate(self.track) if f == first)
+        pixel = self.ground_map.field_to_pixel(first, best["xy"][None])[0]
+        self.track[index] = (first, self.track[index][1], pixel)
+        del self.track[index + 1:]
         if first > last_frame + 1:
             self.note = (f"landing found at frame {first} after the disc was lost in flight after frame "
                          f"{last_frame} (frames {last_frame + 1}..{first - 1} not tracked)")
@@ -1091,6 +1229,39 @@ class _DiscTracker:
         logger.debug("%s: %s", self.label, self.note)
         self.landed = True
         self.done = True
+        return True
+
+    def _candidate_at(self, k: int, pixel: np.ndarray) -> tuple[dict | None, float, np.ndarray]:
+        """(the landing candidate, not a ghost, that ``pixel`` of frame k lies on, or None; a
+        candidate's extent in m; the pixel's field point at z = 0)."""
+        scale = _pixel_scale(self.ground_map, k, pixel)
+        match_m = max(self.settings.outlier_m, 1.5 * scale)
+        xy = self.ground_map.pixel_to_field(k, np.asarray(pixel, dtype=np.float64)[None], 0.0)[0]
+        near = [c for c in self.candidates if not c.get("ghost") and np.linalg.norm(c["xy"] - xy) <= match_m]
+        return min(near, key=lambda c: float(np.linalg.norm(c["xy"] - xy)), default=None), match_m, xy
+
+    def _inside_anchor(self, k: int, pixel: np.ndarray, xy: np.ndarray) -> bool:
+        """Whether frame k and every anchor frame see the ground point ``xy`` (field m, z = 0; at
+        ``pixel`` in frame k) at least ``_EDGE_PX`` inside their picture.
+
+        Where a drifting drone brings new ground in at the image's edge, the anchor frames did
+        not see it: their patch there is the replicated border, and the residual against it is
+        a stationary blob along the edge (other_305: the bottom edge, v = 718 of 720, taken for
+        the landing 6.5 m from it).
+        """
+        w, h = self.size
+
+        def inside(px: np.ndarray) -> bool:
+            return bool(_EDGE_PX <= px[0] <= w - 1 - _EDGE_PX and _EDGE_PX <= px[1] <= h - 1 - _EDGE_PX)
+
+        if not inside(pixel):
+            return False
+        for r in self.anchor:
+            if r == k:
+                continue
+            seen = self.ground_map.field_to_pixel(r, xy[None])[0]
+            if not (np.all(np.isfinite(seen)) and inside(seen)):
+                return False
         return True
 
     def _moving_on(self, candidate: dict, last_xy: np.ndarray, match_m: float) -> bool:
@@ -1170,6 +1341,17 @@ class _DiscTracker:
                              int((found & ~cleaned).sum()), frames[found & ~cleaned].tolist())
             pixels[~cleaned] = np.nan
             found = cleaned
+        if not landed and self.hypotheses and found.any():
+            # the track ended on detections taken for a landing (a blob near the last detection
+            # after a miss) that was never seen to stop, nor did the disc fly on from there: not the
+            # disc (train_505/03: a stationary ghost 3 px behind the disc's last detection, 4 frames
+            # before it left the image, 'found' twice and left as the path's end, 2 m off it)
+            start = int(np.searchsorted(frames, self.hypotheses[-1]))
+            if int(found[start:].sum()) < settings.model_points:
+                logger.debug("%s: unconfirmed landing detections dropped (frames %s)", label,
+                             frames[start:][found[start:]].tolist())
+                found[start:] = False
+                pixels[~found] = np.nan
         # the path ends at its last kept detection (a rejected one is not where the disc was lost)
         end = int(np.flatnonzero(found)[-1]) + 1 if found.any() else len(found)
         if landed and end < len(found):
@@ -1183,6 +1365,10 @@ class _DiscTracker:
             message = (self.end_reason or "the clip ended before the disc stopped") + ": landing not seen"
             message += f" (track cut at frame {int(frames[found][-1])})" if found.any() else ""
 
+        if self.resumed:
+            resumed = (f"disc found again flying on at frame{'s' if len(self.resumed) > 1 else ''} "
+                       f"{', '.join(map(str, self.resumed))} after it was lost")
+            message = "; ".join(m for m in (resumed, message) if m)
         if weak_note:
             message = "; ".join(m for m in (message, weak_note) if m)
         path = DronePath(t=np.full(len(frames), np.nan), xy=np.full((len(frames), 2), np.nan), pixels=pixels,
@@ -1287,6 +1473,78 @@ def _acquire_step(image, buffer, warp, ground_map, k, pts, chains, ring, release
     return [(e[0], e[1], e[2]) for e in best]
 
 
+def _landing_curve(found: Sequence[tuple[int, float, np.ndarray]], velocity: np.ndarray, elapsed: float,
+                   settings: DroneTrackSettings, samples: int = 17) -> np.ndarray:
+    """The axis of the landing search corridor: where the lost disc may have gone, (samples, 2) px.
+
+    ``last + 1.15 v tau + a_perp (1.15 tau)**2 / 2`` for ``tau`` in ``[0, elapsed]`` s: the
+    straight extrapolation of the last detections (``velocity``, px/s; +15 % along it, as the
+    disc may slow down less than assumed) bent by the sideways part ``a_perp`` of the
+    acceleration of a quadratic fit over the last ``curve_window`` s of detections (``found``:
+    (frame, pts, pixel)), as a function of the distance along (``1.15 |v| tau``): the disc slows
+    down, so it has turned that far at a shorter distance than the time would say. A disc lost
+    late in its flight keeps turning (the fade): on the benchmark throws lost 0.8-2.6 s before
+    landing, the landing lay 0.33-0.56 of the distance along a straight corridor off its axis
+    (outside the former ``landing_spread`` of 0.3), on the side of the track's own curvature in
+    every case, and 0.00-0.36 of the way off this curve. The bend is left out when the
+    detections span less than half ``curve_window`` (the curvature is not measured), and capped
+    at half the corridor's length sideways.
+
+    Parameters
+    ----------
+    found : sequence of (frame, pts, pixel)
+        The track's detections so far (pts in s, pixel (2,) px), the last one last.
+    velocity : ndarray, shape (2,)
+        px/s, the disc's image velocity at the last detection.
+    elapsed : float
+        s since the last detection (the corridor's reach in time).
+    settings : DroneTrackSettings
+    samples : int
+        Points of the returned polyline.
+
+    Returns
+    -------
+    ndarray, shape (samples, 2)
+        px, from the last detection (``elapsed`` = 0: every sample there).
+    """
+    last_pts, last_px = found[-1][1], np.asarray(found[-1][2], dtype=np.float64)
+    tau = np.linspace(0.0, max(float(elapsed), 0.0), samples)
+    recent = [(p, px) for _, p, px in found if p >= last_pts - settings.curve_window]
+    bend = np.zeros(2)
+    speed = float(np.linalg.norm(velocity))
+    if len(recent) >= 6 and last_pts - recent[0][0] >= 0.5 * settings.curve_window and speed > 0:
+        t = np.array([p for p, _ in recent]) - last_pts
+        acceleration = 2.0 * np.polyfit(t, np.array([px for _, px in recent]), 2)[0]  # px/s^2
+        direction = velocity / speed
+        bend = acceleration - (acceleration @ direction) * direction
+        reach = 1.15 * speed * tau[-1]
+        sideways = 0.5 * float(np.linalg.norm(bend)) * tau[-1] ** 2
+        if sideways > 0.5 * reach:
+            bend *= 0.5 * reach / sideways
+    return last_px + 1.15 * tau[:, None] * velocity + 0.5 * (1.15 * tau[:, None]) ** 2 * bend
+
+
+def _along_curve(point: np.ndarray, curve: np.ndarray) -> tuple[float, float]:
+    """(distance along ``curve`` (M, 2) to the foot of ``point`` (2,), distance from it), px.
+
+    Before the curve's start the distance along is negative (the straight line back)."""
+    a, b = curve[:-1], curve[1:]
+    ab = b - a
+    length2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
+    s = np.clip(np.einsum("ij,ij->i", point - a, ab) / length2, 0.0, 1.0)
+    feet = a + s[:, None] * ab
+    distance = np.linalg.norm(point - feet, axis=1)
+    i = int(np.argmin(distance))
+    cumulative = np.concatenate([[0.0], np.cumsum(np.sqrt(length2))])
+    if i == 0 and s[0] == 0.0:
+        # behind the start: signed distance along the first segment's direction
+        first = ab[0] / math.sqrt(length2[0])
+        offset = point - a[0]
+        along = float(offset @ first)
+        return along, abs(float(first[0] * offset[1] - first[1] * offset[0]))
+    return float(cumulative[i] + s[i] * math.sqrt(length2[i])), float(distance[i])
+
+
 def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distance of points (N, 2) from the segment a-b, pixels."""
     ab = b - a
@@ -1313,7 +1571,12 @@ def _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, se
     gate = (settings.gate_m + settings.gate_growth_m * missed) / scale
     if this_weak:
         gate = min(gate, settings.gate_m / scale)
-    if not (-gate < predicted[0] < w + gate and -gate < predicted[1] < h + gate):
+    # the disc has left once its predicted position is outside the picture by more than the
+    # base gate: the gate grown by misses would keep the track open at the edge, where blobs the
+    # disc left behind were taken for its landing (train_505/03 "landed" 15 m short, at the
+    # bottom edge it flew out of 4 frames after its last detection)
+    out = settings.gate_m / scale
+    if not (-out < predicted[0] < w + out and -out < predicted[1] < h + out):
         return "left"
     # the region covers the prediction and, after a miss, the way back to the last detection
     # (a disc that landed while it was not seen stops somewhere on that stretch)
@@ -1349,7 +1612,8 @@ def _track_step(image, buffer, warp, ground_map, k, pts, track, missed, size, se
         if near.any():
             # the landing hypothesis: the candidate closest to the last detection
             index = int(np.argmin(np.where(near, np.linalg.norm(centres - last, axis=1), np.inf)))
-            best = blobs[index]
+            track.append((k, pts, blobs[index].centre))
+            return "landing?"
     if best is None:
         track.append((k, pts, None))
         return "missed"
