@@ -299,3 +299,29 @@ def test_score_against_truth_scores_no_landing_for_a_path_that_did_not_land(tmp_
     assert math.isnan(scores["02"]["landing_error_m"])
     # the tracked stretch is still scored
     assert scores["02"]["path_rms_m"] == pytest.approx(0.1)
+
+
+def test_summary_draws_a_path_whose_landing_was_not_seen_with_a_hollow_end(tmp_path, monkeypatch):
+    import types
+
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+    from trackkit.summary import write_summary
+
+    figures = []
+    monkeypatch.setattr(Figure, "savefig", lambda self, *args, **kwargs: figures.append(self))
+    t = np.linspace(0.0, 2.0, 21)
+    path = pd.DataFrame({"t": t, "x": 20.0 * t, "y": -t})
+
+    def result(throw, landing_x):
+        return types.SimpleNamespace(throw=throw, measured=path, simulated=None, landing=None, landing_area=None,
+                                     comparison_row={"measured_landing_x": landing_x}, status="ok", message="")
+
+    write_summary(tmp_path / "summary.png", [result("01", 40.0), result("02", float("nan"))])
+    (axes,) = figures[0].axes
+    labels = [text.get_text() for text in axes.get_legend().get_texts()]
+    assert "throw 01 measured" in labels and "throw 02 measured (landing not seen)" in labels
+    ends = [line for line in axes.get_lines() if line.get_marker() == "o"]
+    faces = [line.get_markerfacecolor() for line in ends]
+    assert len(ends) == 2 and faces[0] != "white" and faces[1] == "white"

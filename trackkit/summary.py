@@ -19,6 +19,14 @@ __all__ = ["write_summary"]
 _COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf", "#bcbd22")
 
 
+def _finite(row: Any, key: str) -> bool:
+    """Whether ``row[key]`` is a finite number (missing, None, NaN or text: False)."""
+    try:
+        return math.isfinite(float(row[key]))
+    except (KeyError, TypeError, ValueError):
+        return False
+
+
 def write_summary(path: str | Path, results: Sequence[Any], *, session: Any = None, dpi: int = 150) -> Path:
     """Draw the session's throws from above and save the figure atomically.
 
@@ -65,8 +73,12 @@ def write_summary(path: str | Path, results: Sequence[Any], *, session: Any = No
         if measured is not None and len(measured):
             xy = measured[["x", "y"]].dropna().to_numpy()
             if len(xy):
-                axes.plot(xy[:, 0], xy[:, 1], "-", color=colour, lw=2.0, label=f"{label} measured")
-                axes.plot(*xy[-1], marker="o", color=colour, ms=6)
+                # a path whose landing was not measured (the drone lost the disc, or it left the
+                # picture) ends in a hollow marker: its last point is not a landing
+                landed = _finite(getattr(result, "comparison_row", None) or {}, "measured_landing_x")
+                axes.plot(xy[:, 0], xy[:, 1], "-", color=colour, lw=2.0,
+                          label=f"{label} measured" + ("" if landed else " (landing not seen)"))
+                axes.plot(*xy[-1], marker="o", color=colour, ms=6, mfc=colour if landed else "white", mew=1.5)
                 extent.append(xy)
         if (sim is None or not len(sim)) and (measured is None or not len(measured)):
             axes.plot([], [], " ", label=f"{label}: {result.status} ({(result.message or '')[:60]})")
