@@ -988,11 +988,7 @@ class _DiscTracker:
                     candidate["xy"] = np.mean(candidate["points"], axis=0)
                     candidate["last"] = k
                     candidate["held"] &= k not in self.keyframes
-                    stop = _stopped(track, ground_map, settings)
-                    if stop is not None:
-                        self.landed = True
-                        del track[stop + 1:]
-                        self.done = True
+                    if self._end_if_stopped(track, ground_map):
                         return False
                     flight = [e for e in track if e[2] is not None and e[0] < candidate["first"]]
                     if flight:
@@ -1006,11 +1002,7 @@ class _DiscTracker:
                     self.corridor = []
                     self.flying = []
                     self._set_anchor(k, image)
-                    stop = _stopped(track, ground_map, settings)
-                    if stop is not None:
-                        self.landed = True
-                        del track[stop + 1:]
-                        self.done = True
+                    if self._end_if_stopped(track, ground_map):
                         return False
                 elif status == "missed":
                     self.missed += 1
@@ -1029,6 +1021,22 @@ class _DiscTracker:
         self.order.append(k)
         while self.order and self.order[0] < k - self.keep:
             buffer.pop(self.order.popleft(), None)
+        return True
+
+    def _end_if_stopped(self, track: list, ground_map: Any) -> bool:
+        """End the track where the disc came to rest, if the detections show it stopped.
+
+        Returns
+        -------
+        bool
+            True when the disc landed: the detections after its stop are dropped and tracking is done.
+        """
+        stop = _stopped(track, ground_map, self.settings)
+        if stop is None:
+            return False
+        self.landed = True
+        del track[stop + 1:]
+        self.done = True
         return True
 
     def _set_anchor(self, k: int, image: np.ndarray) -> None:
@@ -1150,24 +1158,31 @@ class _DiscTracker:
         if not all(by_frame.values()):
             return False
         fastest = 1.15 * last_speed + 2.0
+
+        def flying_on(p, q):
+            """(dt, step, speed) from blob p to blob q when q is at flight speed and farther
+            from the last detection than p, else None."""
+            dt = q[1] - p[1]
+            step = q[3] - p[3]
+            speed = float(np.linalg.norm(step)) / max(dt, 1e-9)
+            if not settings.min_speed <= speed <= fastest:
+                return None
+            if not np.linalg.norm(p[3] - last_xy) < np.linalg.norm(q[3] - last_xy):
+                return None
+            return dt, step, speed
+
         best = None
         for a in by_frame[k - 2]:
             for b in by_frame[k - 1]:
-                dt1 = b[1] - a[1]
-                step1 = b[3] - a[3]
-                speed1 = float(np.linalg.norm(step1)) / max(dt1, 1e-9)
-                if not settings.min_speed <= speed1 <= fastest:
+                first = flying_on(a, b)
+                if first is None:
                     continue
-                if not np.linalg.norm(a[3] - last_xy) < np.linalg.norm(b[3] - last_xy):
-                    continue
+                dt1, step1, speed1 = first
                 for c in by_frame[k]:
-                    dt2 = c[1] - b[1]
-                    step2 = c[3] - b[3]
-                    speed2 = float(np.linalg.norm(step2)) / max(dt2, 1e-9)
-                    if not settings.min_speed <= speed2 <= fastest:
+                    second = flying_on(b, c)
+                    if second is None:
                         continue
-                    if not np.linalg.norm(b[3] - last_xy) < np.linalg.norm(c[3] - last_xy):
-                        continue
+                    dt2 = second[0]
                     miss = float(np.linalg.norm(c[3] - (b[3] + step1 * dt2 / max(dt1, 1e-9))))
                     if miss > 0.15 * speed1 * dt2 + 1.5 * scale:
                         continue
