@@ -65,3 +65,29 @@ def test_process_rendered_session(rendered, tmp_path, capsys):
                                                                    progress=False))
     assert again.throws[0].cached and again.calibration == "reused"
     pd.testing.assert_frame_equal(pd.read_csv(out / "comparison.csv", dtype={"throw": str}), comparison)
+
+
+@pytest.mark.slow
+def test_a_drone_path_that_did_not_land_reports_no_landing(rendered, tmp_path, monkeypatch):
+    import numpy as np
+
+    import trackkit.pipeline as pipeline
+
+    measured = pipeline._drone_path
+
+    def lost(*args, **kwargs):
+        # the same clip's path, as if the drone had lost the disc before it stopped
+        path, ground, reason, copy = measured(*args, **kwargs)
+        return replace(path, landed=False, message="disc lost after frame 40 (test)"), ground, reason, copy
+
+    monkeypatch.setattr(pipeline, "_drone_path", lost)
+    out = tmp_path / "out"
+    process_session(rendered, out, settings=ProcessSettings(monte_carlo_samples=20, recording=False, progress=False))
+    row = pd.read_csv(out / "comparison.csv", dtype={"throw": str}).iloc[0]
+    for column in ("measured_length_m", "length_error_m", "lateral_error_m", "landing_distance_m",
+                   "measured_landing_x", "measured_landing_y"):
+        assert np.isnan(row[column]), column
+    assert row["status"] == "partial" and "landing not measured: disc lost after frame 40 (test)" in row["message"]
+    scores = score_against_truth(rendered, out)["01"]
+    # the tracked stretch is still scored against the truth; its end is not taken for a landing
+    assert np.isnan(scores["landing_error_m"]) and np.isfinite(scores["path_rms_m"])
