@@ -64,7 +64,7 @@ FIT_WINDOW = 0.15
 #: 503; right forehand 504, 508; left backhand 506; and train_601 and train_602, 2 and 3 throws
 #: at the real cameras' 2704x1520, where the fits are tighter but the model errors are not; 35 of
 #: 37 with spin), taken in each of the two sizes separately and the larger kept (pooled, the 5
-#: real-size throws were outvoted and their coverage fell to 0.6), never below the Gaussian
+#: real-size training throws are outvoted by the 32 sample-size ones), never below the Gaussian
 #: 1.645. The fitted sigmas are the fits' covariances scaled by their reduced chi-square, plus
 #: :data:`MODEL_ERROR_FLOORS` in quadrature (calibrated with the factor); a factor well above 2
 #: (pitch 3.2, roll 2.7, spin 3.1) measures model errors the covariance does not carry. See
