@@ -1378,7 +1378,10 @@ class _DiscTracker:
             message = self.note
         else:
             message = (self.end_reason or "the clip ended before the disc stopped") + ": landing not seen"
-            message += f" (track cut at frame {int(frames[found][-1])})" if found.any() else ""
+            # the last kept detection can come before the frame the tracker says it lost the disc
+            # after: detections past it were dropped as inconsistent with the flight
+            message += (f" (the path ends at its last kept detection, frame {int(frames[found][-1])})"
+                        if found.any() else "")
 
         if self.resumed:
             resumed = (f"disc found again flying on at frame{'s' if len(self.resumed) > 1 else ''} "
