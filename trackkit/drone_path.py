@@ -63,6 +63,8 @@ __all__ = [
     "HeightProfile",
     "REGISTRATION_WORK_WIDTH",
     "detect_blobs",
+    "detection_parallax",
+    "fit_flight_nuisance",
     "residual_score",
     "ReviewCopyRequest",
     "ShapeNuisance",
@@ -335,6 +337,18 @@ class DronePath:
         if len(self) == 0:
             return self
         return _map_path(self, ground_map, height, settings or DroneTrackSettings(), release_height, shape, nuisance)
+
+    def remapped(self, ground_map: Any, height: HeightProfile, *, settings: "DroneTrackSettings | None" = None,
+                 release_height: float = 1.5) -> "DronePath":
+        """The detections mapped with another height profile at this path's release time.
+
+        Unlike :meth:`with_height`, the release time, heading and their uncertainties are kept:
+        the heights only move the mapped points (by their parallax). A path without a release
+        time is returned unchanged.
+        """
+        if len(self) == 0 or not np.isfinite(self.release_time):
+            return self
+        return _map_path(self, ground_map, height, settings or DroneTrackSettings(), release_height, fixed_release=True)
 
 
 # ------------------------------------------------------------------------------------ scoring
@@ -1990,7 +2004,7 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
 
 def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings: DroneTrackSettings,
               release_height: float, shape: FlightShape | None = None,
-              nuisance: ShapeNuisance | None = None) -> DronePath:
+              nuisance: ShapeNuisance | None = None, fixed_release: bool = False) -> DronePath:
     h_of_tau = _height_function(height, release_height)
     found = path.found
     frames = path.frames
@@ -2019,7 +2033,12 @@ def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings:
     xy = mapped(heights)
     message = path.message
     rt_unc = heading = heading_unc = speed = float("nan")
-    for _ in range(3):
+    if fixed_release:
+        # the heights at the path's own release time; release time and heading stay
+        rt_unc, heading, heading_unc, speed = path.release_time_unc, path.heading, path.heading_unc, path.speed
+        heights = np.clip(h_of_tau(path.pts - release_time), 0.0, None)
+        xy = mapped(heights)
+    for _ in range(0 if fixed_release else 3):
         try:
             release_time, rt_unc, heading, heading_unc, speed = release_from_track(
                 path.pts, np.where(found[:, None], xy, np.nan), path.release_point,
@@ -2056,6 +2075,122 @@ def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings:
                    release_time=float("nan") if release_time is None else float(release_time),
                    release_time_unc=rt_unc, heading=heading, heading_unc=heading_unc, speed=speed, message=message)
 
+
+def detection_parallax(path: DronePath, ground_map: Any) -> np.ndarray:
+    """Field m per m of height of each detection of ``path`` where it was mapped (NaN where not found).
+
+    The mapping at height ``h`` is linear in ``h`` (the ray from the drone through the pixel cut
+    by the plane ``z = h``), so ``xy_raw + parallax * (h_new - heights)`` is the detection mapped
+    at another height ``h_new`` exactly.
+    """
+    out = np.full((len(path), 2), np.nan)
+    for i in np.flatnonzero(path.found & np.isfinite(path.pixels[:, 0]) & np.isfinite(path.heights)):
+        k, px, h = int(path.frames[i]), path.pixels[i][None], float(path.heights[i])
+        out[i] = ground_map.pixel_to_field(k, px, h + 1.0)[0] - ground_map.pixel_to_field(k, px, h)[0]
+    return out
+
+
+def fit_flight_nuisance(t: np.ndarray, xy: np.ndarray, heights: np.ndarray, parallax: np.ndarray,
+                        release_xy: np.ndarray, flight: tuple[np.ndarray, np.ndarray], nuisance: ShapeNuisance, *,
+                        prior_offset: np.ndarray | None = None, min_sigma: float = 0.02,
+                        robust_scale: float = 0.1, bound: float = 4.0) -> np.ndarray:
+    """The simulated flight's nuisance inputs that best explain the whole measured path, with
+    their parallax.
+
+    Each detection ``xy`` (mapped at ``heights``) is compared with the simulated ground path
+    turned about the release point by a free ``delta`` and run at a free time scale ``k``,
+    while the detection itself moves by its parallax for the simulated height's change::
+
+        xy_i + parallax_i (z(k t_i) + Z(k t_i) theta - heights_i) = r0 + R(delta) (s(k t_i) + X(k t_i) theta - s(0))
+
+    (``s``, ``z`` the simulated ground path and height, ``X``, ``Z`` = ``nuisance.xy``,
+    ``nuisance.z``). Unlike :func:`release_from_shape` (the early flight only, for the heading),
+    the whole flight is used: the height profile the parallax needs is made by the lift over all
+    of it. ``theta`` is standard normal under its prior around ``-prior_offset`` (the
+    linearisation point's own nuisance values, when the fit is iterated with re-simulations);
+    the detections are soft-L1 weighted beyond ``robust_scale`` m and in units of their residual
+    scatter (at least ``min_sigma``).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,), s since release
+    xy : ndarray, shape (N, 2), field m of the detections (NaN rows ignored)
+    heights : ndarray, shape (N,), m the detections were mapped at
+    parallax : ndarray, shape (N, 2), field m per m of height (:func:`detection_parallax`)
+    release_xy : ndarray, shape (2,), field m
+    flight : (t_model (M,), position (M, 3))
+        The simulated flight, s since release and field m.
+    nuisance : ShapeNuisance
+        With ``z``: the flight's change per 1 sigma of each input, on ``t_model``.
+    prior_offset : ndarray, shape (P,), optional
+        The nuisance values (in sigma) the flight was simulated with (default 0).
+    bound : float
+        |theta + prior_offset| is kept within this many sigma.
+
+    Returns
+    -------
+    ndarray, shape (P,)
+        The change of the nuisances from the flight's, in sigma.
+
+    Raises
+    ------
+    ValueError
+        Fewer than 8 valid detections, or malformed inputs.
+    """
+    from scipy.optimize import least_squares
+
+    t_model, position = np.asarray(flight[0], dtype=np.float64), np.asarray(flight[1], dtype=np.float64)
+    if t_model.ndim != 1 or position.shape != (len(t_model), 3) or np.any(np.diff(t_model) <= 0):
+        raise ValueError(f"flight: expected increasing times (M,) and positions (M, 3), got {t_model.shape} and "
+                         f"{position.shape}")
+    if nuisance.z is None or nuisance.xy.shape[0] != len(t_model):
+        raise ValueError("nuisance: expected height columns on the flight's time axis")
+    n = nuisance.xy.shape[2]
+    offset = np.zeros(n) if prior_offset is None else np.asarray(prior_offset, dtype=np.float64).reshape(n)
+    t, xy = np.asarray(t, dtype=np.float64), np.asarray(xy, dtype=np.float64)
+    heights, parallax = np.asarray(heights, dtype=np.float64), np.asarray(parallax, dtype=np.float64)
+    if xy.shape != (len(t), 2) or parallax.shape != xy.shape or heights.shape != t.shape:
+        raise ValueError(f"t, xy, heights, parallax: expected (N,), (N, 2), (N,), (N, 2); got {t.shape}, "
+                         f"{xy.shape}, {heights.shape}, {parallax.shape}")
+    valid = (np.isfinite(t) & (t >= 0) & np.all(np.isfinite(xy), axis=1) & np.all(np.isfinite(parallax), axis=1)
+             & np.isfinite(heights))
+    if valid.sum() < 8:
+        raise ValueError(f"fit_flight_nuisance: {int(valid.sum())} valid detections, at least 8 are needed")
+    t, xy, heights, parallax = t[valid], xy[valid], heights[valid], parallax[valid]
+    release_xy = np.asarray(release_xy, dtype=np.float64).reshape(2)
+    origin = position[0, :2]
+
+    def residual_data(params):
+        delta, log_k, theta = params[0], params[1], params[2:]
+        tau = np.exp(log_k) * t
+        ground = position[:, :2] + nuisance.xy @ theta
+        rel = np.column_stack([np.interp(tau, t_model, ground[:, c]) for c in range(2)]) - origin
+        c, s = math.cos(delta), math.sin(delta)
+        model = release_xy + np.column_stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]])
+        # after the simulated landing the disc is on the ground
+        z = np.clip(np.interp(tau, t_model, position[:, 2] + nuisance.z @ theta, right=0.0), 0.0, None)
+        observed = xy + parallax * (z - heights)[:, None]
+        return (observed - model).ravel()
+
+    def residual(params, sigma):
+        return np.concatenate([residual_data(params) / sigma, params[2:] + offset])
+
+    lower = np.concatenate([[-math.pi / 18, math.log(0.7)], -bound - offset])
+    upper = np.concatenate([[math.pi / 18, math.log(1.4)], bound - offset])
+    x0 = np.clip(np.zeros(2 + n), lower + 1e-9, upper - 1e-9)
+    x_scale = np.concatenate([[0.01, 0.02], np.ones(n)])
+    n_data = 2 * len(t)
+    sigma = min_sigma
+    for _ in range(3):
+        fit = least_squares(residual, x0, args=(sigma,), bounds=(lower, upper),
+                            loss=_mixed_soft_l1(n_data, robust_scale / sigma), x_scale=x_scale)
+        r = residual_data(fit.x)
+        new_sigma = max(math.sqrt(float(r @ r) / max(r.size - 2 - n, 1)), min_sigma)
+        x0, converged = fit.x, abs(new_sigma - sigma) <= 0.1 * sigma
+        sigma = new_sigma
+        if converged:
+            break
+    return x0[2:].copy()
 
 
 # ------------------------------------------------------------------------------------ ground map

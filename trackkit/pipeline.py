@@ -95,6 +95,10 @@ class ProcessSettings:
         Seed of the Monte Carlo samples (throw ``i`` uses ``seed + i``).
     parallax_iterations : int
         Rounds of (simulate -> re-map the drone path with the simulated heights).
+    fit_parallax_heights : bool
+        Map the drone path with the heights of the measured release whose nose, roll and wind
+        are fitted to the whole drone path (``_height_flight``), not of the measured release
+        itself; the reported simulation is the measured release's either way.
     drone : DroneTrackSettings
     registration_min_inliers : int
         Feature matches a drone frame needs to be registered on its own (calibration's
@@ -121,6 +125,7 @@ class ProcessSettings:
     force: bool = False
     seed: int = 0
     parallax_iterations: int = 2
+    fit_parallax_heights: bool = True
     drone: DroneTrackSettings = field(default_factory=DroneTrackSettings)
     registration_min_inliers: int = 15
     registration_stride: int = 3
@@ -142,7 +147,8 @@ class ProcessSettings:
     def key_fields(self) -> dict[str, Any]:
         """The settings that change a throw's results (part of the cache key)."""
         return {"monte_carlo_samples": self.monte_carlo_samples, "seed": self.seed,
-                "parallax_iterations": self.parallax_iterations, "drone": asdict(self.drone),
+                "parallax_iterations": self.parallax_iterations, "fit_parallax_heights": self.fit_parallax_heights,
+                "drone": asdict(self.drone),
                 "registration_min_inliers": self.registration_min_inliers,
                 "registration_stride": self.registration_stride,
                 "registration_work_width": self.registration_work_width,
@@ -670,49 +676,111 @@ def _shape_release(params: dict, throw: Throw, session: Session, release_xy, yaw
 #: the simulated release's inputs whose errors bend the early ground path sideways: the nose
 #: (the lift), the roll (the lift's horizontal part) and the wind's two horizontal components
 _SHAPE_NUISANCES = ("nose", "roll", "wind_x", "wind_y")
+#: the inputs fitted to the whole drone path for the parallax heights: the shape's, and the
+#: pitch and speed, which set the height profile as much as the nose (sample_102/03: pitch +1.5
+#: deg, 2.8 sigma; a 15 m high throw) but barely bend the early path sideways
+_HEIGHT_NUISANCES = _SHAPE_NUISANCES
+#: rounds of (fit the nuisances to the whole drone path -> re-simulate) for the parallax heights
+_HEIGHT_FIT_ROUNDS = 3
 
 
-def _shape_nuisance(disc, release, wind, trajectory, params: dict, throw: Throw) -> ShapeNuisance:
-    """How the simulated flight ``trajectory`` of ``release`` changes per 1 sigma of its nose,
-    roll and horizontal wind (central differences of simulations, on ``trajectory.t``).
+def _nuisance_sigmas(wind, params: dict, throw: Throw, names: Sequence[str] = _SHAPE_NUISANCES) -> np.ndarray:
+    """1 sigma of each nuisance in ``names`` (angles in rad, speeds in m/s).
 
-    The sigmas are the measured uncertainties of nose and roll (the study's intervals when not
-    measured) and, for each wind component, the session's wind speed uncertainty or its
-    direction uncertainty times the speed, whichever is larger: a throw's gust turns the wind as
-    well as changing its speed (the renderer's gusts turn it by up to 15 deg, far more than the
-    default 2 deg direction uncertainty says).
+    The sigmas of the release parameters are their measured uncertainties (the study's
+    intervals when not measured) and, for each wind component, the session's wind speed
+    uncertainty or its direction uncertainty times the speed, whichever is larger: a throw's gust
+    turns the wind as well as changing its speed (the renderer's gusts turn it by up to 15 deg,
+    far more than the default 2 deg direction uncertainty says).
     """
-    from simcore import simulate
-
-    def sigma_rad(column):
+    def sigma(column):
         unc = params[column].uncertainty
-        return math.radians(unc if np.isfinite(unc) and unc > 0 else _STUDY_INTERVALS[column])
+        value = unc if np.isfinite(unc) and unc > 0 else _STUDY_INTERVALS[column]
+        return math.radians(value) if column.endswith("_deg") else float(value)
 
     speed_unc, direction_unc = throw.wind_unc
     wind_sigma = max(float(speed_unc), wind.speed * float(direction_unc))
-    vector = wind.speed * np.array([math.cos(wind.direction), math.sin(wind.direction)])
+    columns = {"nose": "nose_deg", "roll": "roll_deg", "pitch": "pitch_deg", "speed": "speed_mps"}
+    return np.array([wind_sigma if name.startswith("wind_") else sigma(columns[name]) for name in names])
 
-    def turned(dv):
-        v = vector + dv
-        return replace(wind, speed=float(np.hypot(*v)), direction=float(math.atan2(v[1], v[0])))
 
-    cases = {
-        "nose": lambda sign: (replace(release, nose=release.nose + sign * sigma_rad("nose_deg")), wind),
-        "roll": lambda sign: (replace(release, roll=release.roll + sign * sigma_rad("roll_deg")), wind),
-        "wind_x": lambda sign: (release, turned(np.array([sign * wind_sigma, 0.0]))),
-        "wind_y": lambda sign: (release, turned(np.array([0.0, sign * wind_sigma]))),
-    }
+def _with_nuisance(release, wind, sigmas: np.ndarray, theta: np.ndarray, names: Sequence[str] = _SHAPE_NUISANCES):
+    """(release, wind) with the nuisances ``names`` moved by ``theta`` (in units of ``sigmas``)."""
+    step = dict(zip(names, np.asarray(theta, dtype=float) * sigmas))
+    moved = replace(release, **{name: getattr(release, name) + float(step[name])
+                                for name in ("nose", "roll", "pitch", "speed") if step.get(name, 0.0)})
+    dv = np.array([step.get("wind_x", 0.0), step.get("wind_y", 0.0)])
+    if not dv.any():
+        return moved, wind
+    vector = wind.speed * np.array([math.cos(wind.direction), math.sin(wind.direction)]) + dv
+    return moved, replace(wind, speed=float(np.hypot(*vector)), direction=float(math.atan2(vector[1], vector[0])))
+
+
+def _shape_nuisance(disc, release, wind, trajectory, params: dict, throw: Throw, sigmas: np.ndarray | None = None,
+                    names: Sequence[str] = _SHAPE_NUISANCES) -> ShapeNuisance:
+    """How the simulated flight ``trajectory`` of ``release`` changes per 1 sigma of each of
+    ``names`` (by default its nose, roll and horizontal wind; central differences of
+    simulations, on ``trajectory.t``; the sigmas: :func:`_nuisance_sigmas` of ``wind`` unless
+    given)."""
+    from simcore import simulate
+
+    sigmas = _nuisance_sigmas(wind, params, throw, names) if sigmas is None else sigmas
     t = trajectory.t
     xy_columns, z_columns = [], []
-    for name in _SHAPE_NUISANCES:
+    for j in range(len(names)):
         ends = []
         for sign in (1.0, -1.0):
-            flight = simulate(disc, *cases[name](sign))
+            flight = simulate(disc, *_with_nuisance(release, wind, sigmas, sign * np.eye(len(names))[j], names))
             ends.append(np.column_stack([np.interp(t, flight.t, flight.position[:, c]) for c in range(3)]))
         change = (ends[0] - ends[1]) / 2.0
         xy_columns.append(change[:, :2])
         z_columns.append(change[:, 2])
-    return ShapeNuisance(xy=np.stack(xy_columns, axis=2), z=np.stack(z_columns, axis=1), names=_SHAPE_NUISANCES)
+    return ShapeNuisance(xy=np.stack(xy_columns, axis=2), z=np.stack(z_columns, axis=1), names=tuple(names))
+
+
+def _height_flight(disc, release, wind, trajectory, path: DronePath, ground_map: Any, params: dict, throw: Throw,
+                   rounds: int = _HEIGHT_FIT_ROUNDS, names: Sequence[str] = _HEIGHT_NUISANCES):
+    """The simulated flight whose heights map the drone path's detections: the measured release
+    with its inputs ``names`` fitted to the WHOLE drone path (with their parallax).
+
+    The measured release's errors (a nose that changes the lift, a pitch) change the heights
+    over the whole flight, and the parallax turns a height error into a ground error of ~0.5 m
+    per m at 50 m from the drone's nadir (sample_102/01: nose +2.3 deg, path RMS 0.59 m). The
+    ground path shows the same errors (:func:`trackkit.drone_path.fit_flight_nuisance`): the
+    nuisances are fitted under their priors (the measured uncertainties), the release
+    re-simulated with them and the fit repeated about the new flight (``rounds`` times; a
+    linearisation at +-1 sigma is not faithful 2-3 sigma away). Only the parallax heights use
+    this flight: the reported simulation stays the measured release's.
+
+    Returns
+    -------
+    (trajectory, theta)
+        The flight (``trajectory`` itself when the fit fails) and the nuisances in sigma.
+    """
+    from simcore import simulate
+
+    from trackkit.drone_path import detection_parallax, fit_flight_nuisance
+
+    sigmas = _nuisance_sigmas(wind, params, throw, names)
+    theta = np.zeros(len(sigmas))
+    flight = trajectory
+    parallax = detection_parallax(path, ground_map)
+    for _ in range(rounds):
+        nuisance = _shape_nuisance(disc, *_with_nuisance(release, wind, sigmas, theta, names), flight, params, throw,
+                                   sigmas=sigmas, names=names)
+        try:
+            step = fit_flight_nuisance(path.t, path.xy_raw, path.heights, parallax, path.release_point,
+                                       (flight.t, flight.position), nuisance, prior_offset=theta)
+        except ValueError as exc:
+            logger.debug("throw %s: no height fit: %s", throw.id, exc)
+            break
+        theta = theta + step
+        flight = simulate(disc, *_with_nuisance(release, wind, sigmas, theta, names))
+        if np.max(np.abs(step)) < 0.05:
+            break
+    logger.debug("throw %s: parallax heights from the release with %s", throw.id,
+                 ", ".join(f"{n} {v:+.2f} sigma" for n, v in zip(names, theta)))
+    return flight, theta
 
 
 def _parallax_heights(trajectory, path: DronePath) -> tuple[np.ndarray, np.ndarray]:
@@ -735,7 +803,7 @@ def _landing_stretch(trajectory, path: DronePath) -> float:
 
 
 def _shaped_path(path: DronePath, ground_map: Any, trajectory, *, settings: DroneTrackSettings,
-                 release_height: float, nuisance: ShapeNuisance | None) -> DronePath:
+                 release_height: float, nuisance: ShapeNuisance | None, heights_from=None) -> DronePath:
     """``path`` mapped with the simulated ``trajectory``'s parallax heights and its heading aligned
     with the simulated flight's shape (:meth:`DronePath.with_height`).
 
@@ -745,14 +813,18 @@ def _shaped_path(path: DronePath, ground_map: Any, trajectory, *, settings: Dron
     wrong landing (a ghost taken for the landed disc, a path cut short yet "landed") moved the
     early track by its parallax and turned the heading by ~2 deg on sample_105/02 and other_304
     (docs/process.md), while the fit's own uncertainty said 0.5-0.6 deg.
+
+    ``heights_from``, a simulated flight, gives the heights instead of ``trajectory`` (which
+    still gives the shape): :func:`_height_flight`.
     """
-    heights = _parallax_heights(trajectory, path)
+    heights_from = trajectory if heights_from is None else heights_from
+    heights = _parallax_heights(heights_from, path)
     shape = (trajectory.t, trajectory.position[:, :2], trajectory.release.yaw)
     fitted = path.with_height(ground_map, heights, settings=settings, release_height=release_height, shape=shape,
                               nuisance=nuisance)
-    if _landing_stretch(trajectory, path) == 1.0 or not np.isfinite(fitted.heading):
+    if _landing_stretch(heights_from, path) == 1.0 or not np.isfinite(fitted.heading):
         return fitted
-    plain = path.with_height(ground_map, (trajectory.t, trajectory.position[:, 2]), settings=settings,
+    plain = path.with_height(ground_map, (heights_from.t, heights_from.position[:, 2]), settings=settings,
                              release_height=release_height, shape=shape, nuisance=nuisance)
     if not np.isfinite(plain.heading):
         return fitted
@@ -937,9 +1009,16 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
             for _ in range(iterations):
                 # the simulated early flight's shape (curvature, slowing) fixes the heading fit;
                 # the release's nose, roll and the wind are fitted with it under their priors
+                nuisance = _shape_nuisance(disc, release, wind, trajectory, params, throw)
                 path = _shaped_path(path, ground.ground_map, trajectory, settings=settings.drone,
-                                    release_height=throw.release_height,
-                                    nuisance=_shape_nuisance(disc, release, wind, trajectory, params, throw))
+                                    release_height=throw.release_height, nuisance=nuisance)
+                if settings.fit_parallax_heights:
+                    # the heights come from the release corrected by the whole drone path; the
+                    # path is mapped with them (the reported simulation stays the measured one)
+                    heights_from, _ = _height_flight(disc, release, wind, trajectory, path, ground.ground_map,
+                                                     params, throw)
+                    path = path.remapped(ground.ground_map, _parallax_heights(heights_from, path),
+                                         settings=settings.drone, release_height=throw.release_height)
                 update_yaw(path.heading, path.heading_unc, "drone path heading aligned with the simulated flight")
                 release, sim_reason = _release_parameters(params, throw, session, release_xy)
                 trajectory = simulate(disc, release, wind)
