@@ -418,6 +418,85 @@ def test_release_from_shape_fits_the_nuisances_of_a_wrong_release():
     with pytest.raises(ValueError, match="ShapeNuisance.z"):
         ShapeNuisance(xy=change[:, :2, None], z=change[:-1, 2:])
 
+def _seen_from_the_drone(truth, release_time: float, drone_xy=(38.0, 1.0)):
+    """A :class:`DronePath` of exact pixels of ``truth`` seen by a hovering drone 100 m up
+    (30 fps from 0.1 s after release to the landing; not yet mapped) and its ground map."""
+    from trackkit.drone_path import DronePath
+
+    K = np.array([[FOCAL, 0, (W - 1) / 2], [0, FOCAL, (H - 1) / 2], [0, 0, 1]])
+    camera = Camera.look_at("drone", "drone", (W, H), K, np.zeros(5), False, position=(*drone_xy, 100.0),
+                            target=(*drone_xy, 0.0), up=(0.0, 1.0, 0.0))
+    tau = 0.1 + np.arange(int((truth.flight_time - 0.1) * FPS)) / FPS
+    ground_map = ground_map_of([camera] * len(tau))
+    position = truth.sample(tau).position
+    pixels = np.array([ground_map.field_to_pixel(k, p[None])[0] for k, p in enumerate(position)])
+    n = len(tau)
+    path = DronePath(t=tau.copy(), xy=np.zeros((n, 2)), pixels=pixels, frames=np.arange(n), pts=release_time + tau,
+                     found=np.ones(n, bool), release_time=release_time, status="ok", heights=np.zeros(n),
+                     heading=math.atan2(truth.velocity[0, 1], truth.velocity[0, 0]), heading_unc=0.005, landed=True)
+    return path, ground_map
+
+
+def _nose_nuisance(disc, release, wind, flight, sigma):
+    """The flight's change per ``sigma`` of its nose (central differences), as a ShapeNuisance."""
+    from dataclasses import replace
+
+    ends = [simulate(disc, replace(release, nose=release.nose + sign * sigma), wind) for sign in (1.0, -1.0)]
+    ends = [np.column_stack([np.interp(flight.t, f.t, f.position[:, c]) for c in range(3)]) for f in ends]
+    change = (ends[0] - ends[1]) / 2
+    return ShapeNuisance(xy=change[:, :2, None], z=change[:, 2:], names=("nose",))
+
+
+def test_fit_flight_nuisance_corrects_the_heights_of_a_wrong_nose():
+    # the measured release's nose is 3 deg low (1.5 sigma): its simulated heights are off by up
+    # to 0.8 m and the parallax moves the mapped path. Fitted to the whole mapped
+    # path with its parallax, the nose comes back, and the heights of the release re-simulated
+    # with it map the path close to the truth
+    from dataclasses import replace
+
+    from trackkit.drone_path import detection_parallax, fit_flight_nuisance
+
+    disc, wind = load_disc("dd2"), Wind.from_degrees(2.0, 10.0)
+    true_release = ReleaseParameters.from_degrees(speed=21.0, spin=110, pitch=12, roll=15, nose=3.0, yaw=4.0,
+                                                  release_height=1.5)
+    truth = simulate(disc, true_release, wind)
+    measured = replace(true_release, nose=0.0)
+    flight = simulate(disc, measured, wind)
+    sigma = math.radians(2.0)
+    path, ground_map = _seen_from_the_drone(truth, 2.3)
+
+    def mapped(release_flight):
+        return path.remapped(ground_map, (release_flight.t, release_flight.position[:, 2]))
+
+    def rms(p):
+        return float(np.sqrt(np.mean(np.sum((p.xy_raw - _truth_at(truth, p.t)[:, :2]) ** 2, axis=1))))
+
+    before = mapped(flight)
+    nuisance = _nose_nuisance(disc, measured, wind, flight, sigma)
+    theta = fit_flight_nuisance(before.t, before.xy_raw, before.heights, detection_parallax(before, ground_map),
+                                before.release_point, (flight.t, flight.position), nuisance)
+    assert theta.shape == (1,)
+    assert math.degrees(theta[0] * sigma) == pytest.approx(3.0, abs=0.6)
+    # the linearised heights are closer to the true ones, the re-simulated ones closer still
+    true_z = _truth_at(truth, before.t)[:, 2]
+    linear_z = np.interp(before.t, flight.t, flight.position[:, 2] + nuisance.z @ theta)
+    refit = simulate(disc, replace(measured, nose=measured.nose + theta[0] * sigma), wind)
+    after = mapped(refit)
+    error_before = np.abs(before.heights - true_z).max()
+    assert error_before > 0.5
+    assert np.abs(linear_z - true_z).max() < 0.5 * error_before
+    assert np.abs(after.heights - true_z).max() < 0.25 * error_before
+    # the drone hovers over the middle of the flight: ~0.2 m of parallax per m of height at its end
+    assert rms(before) > 0.05 and rms(after) < 0.2 * rms(before)
+    # the release time and heading stay those of the path being remapped
+    assert (after.release_time, after.heading, after.heading_unc) == (path.release_time, path.heading, path.heading_unc)
+    with pytest.raises(ValueError, match="at least 8"):
+        fit_flight_nuisance(before.t[:7], before.xy_raw[:7], before.heights[:7], np.zeros((7, 2)),
+                            before.release_point, (flight.t, flight.position), nuisance)
+    with pytest.raises(ValueError, match="height columns"):
+        fit_flight_nuisance(before.t, before.xy_raw, before.heights, np.zeros_like(before.xy_raw),
+                            before.release_point, (flight.t, flight.position), replace(nuisance, z=None))
+
 
 def _check_path(path, truth, release_time, *, rms_max, landing_max, yaw_max_deg):
     assert path.ok, path.message

@@ -325,3 +325,59 @@ def test_summary_draws_a_path_whose_landing_was_not_seen_with_a_hollow_end(tmp_p
     ends = [line for line in axes.get_lines() if line.get_marker() == "o"]
     faces = [line.get_markerfacecolor() for line in ends]
     assert len(ends) == 2 and faces[0] != "white" and faces[1] == "white"
+
+
+def test_parallax_heights_follow_the_whole_drone_path_when_the_nose_is_wrong():
+    # the near cameras measured the nose 3 deg low and the roll 2 deg high (1.5 and 1 sigma):
+    # the simulated heights are ~1 m off late in the flight and the drone path mapped with
+    # them is off by their parallax. _height_flight fits nose, roll and wind to the whole path
+    # and re-simulates: its heights map the path close to the truth; the release is untouched
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from trackkit.drone_path import DronePath
+    from trackkit.pipeline import _Parameter, _height_flight, _parallax_heights
+
+    class HoveringDrone:
+        """A drone 100 m over (30, 5) looking straight down, 5 cm per pixel on the ground."""
+
+        centre = np.array([30.0, 5.0, 100.0])
+
+        def pixel_to_field(self, frame_index, pixels, height=0.0):
+            ground = np.asarray(pixels, dtype=float).reshape(-1, 2) * 0.05
+            return self.centre[:2] + (ground - self.centre[:2]) * ((self.centre[2] - height) / self.centre[2])
+
+        def field_to_pixel(self, point):
+            ground = self.centre[:2] + (point[:2] - self.centre[:2]) * self.centre[2] / (self.centre[2] - point[2])
+            return ground / 0.05
+
+    disc, wind = load_disc("dd2"), Wind.from_degrees(*WIND)
+    true_release = ReleaseParameters.from_degrees(speed=22.0, spin=120.0, pitch=11.0, roll=14.0, nose=3.0, yaw=2.0,
+                                                  release_height=1.5)
+    truth = simulate(disc, true_release, wind)
+    measured = replace(true_release, nose=0.0, roll=math.radians(16.0))
+    flight = simulate(disc, measured, wind)
+    params = {"nose_deg": _Parameter(0.0, 2.0), "roll_deg": _Parameter(16.0, 2.0)}
+    throw = SimpleNamespace(id="01", wind_unc=(0.5, math.radians(2.0)))
+    drone = HoveringDrone()
+    # 30 fps, the last frame at the landing (the parallax heights are stretched to it)
+    tau = truth.flight_time - np.arange(int((truth.flight_time - 0.1) * 30.0))[::-1] / 30.0
+    position = truth.sample(tau).position
+    n = len(tau)
+    path = DronePath(t=tau, xy=np.zeros((n, 2)), pixels=np.array([drone.field_to_pixel(p) for p in position]),
+                     frames=np.arange(n), pts=tau, found=np.ones(n, bool), release_time=0.0, status="ok",
+                     heights=np.zeros(n), heading=true_release.yaw, heading_unc=0.005, landed=True)
+    before = path.remapped(drone, _parallax_heights(flight, path))
+
+    fitted, theta = _height_flight(disc, measured, wind, flight, before, drone, params, throw)
+    after = path.remapped(drone, _parallax_heights(fitted, path))
+
+    def rms(p):
+        return float(np.sqrt(np.mean(np.sum((p.xy_raw - position[:, :2]) ** 2, axis=1))))
+
+    assert np.abs(before.heights - position[:, 2]).max() > 0.8
+    assert np.abs(after.heights - position[:, 2]).max() < 0.1 * np.abs(before.heights - position[:, 2]).max()
+    assert rms(before) > 0.1 and rms(after) < 0.1 * rms(before)
+    # the nose and roll errors in sigma (the wind is right)
+    np.testing.assert_allclose(theta, [1.5, -1.0, 0.0, 0.0], atol=0.3)
+    assert math.degrees(measured.nose) == 0.0 and flight.release == measured
