@@ -2190,14 +2190,6 @@ def fit_flight_nuisance(t: np.ndarray, xy: np.ndarray, heights: np.ndarray, para
         sigma = new_sigma
         if converged:
             break
-    if os.environ.get("WTH_DIAG"):
-        r1 = residual_data(x0)
-        lo0, up0 = lower.copy(), upper.copy()
-        lo0[2:], up0[2:] = -offset - 1e-7, -offset + 1e-7
-        z0 = np.clip(np.concatenate([x0[:2], -offset]), lo0, up0)
-        f0 = least_squares(lambda p: residual_data(p) / sigma, z0, bounds=(lo0, up0), loss=_mixed_soft_l1(n_data, robust_scale / sigma), x_scale=x_scale)
-        r0 = residual_data(f0.x)
-        logger.warning("DIAG rms0 %.3f rms1 %.3f med0 %.3f med1 %.3f theta %s", math.sqrt(np.mean(r0**2)), math.sqrt(np.mean(r1**2)), np.median(np.abs(r0)), np.median(np.abs(r1)), np.round(x0[2:]+offset, 2))
     return x0[2:].copy()
 
 
