@@ -473,7 +473,7 @@ def test_fit_flight_nuisance_corrects_the_heights_of_a_wrong_nose():
 
     before = mapped(flight)
     nuisance = _nose_nuisance(disc, measured, wind, flight, sigma)
-    theta = fit_flight_nuisance(before.t, before.xy_raw, before.heights, detection_parallax(before, ground_map),
+    theta, _ = fit_flight_nuisance(before.t, before.xy_raw, before.heights, detection_parallax(before, ground_map),
                                 before.release_point, (flight.t, flight.position), nuisance)
     assert theta.shape == (1,)
     assert math.degrees(theta[0] * sigma) == pytest.approx(3.0, abs=0.6)

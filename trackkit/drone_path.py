@@ -2093,7 +2093,7 @@ def detection_parallax(path: DronePath, ground_map: Any) -> np.ndarray:
 def fit_flight_nuisance(t: np.ndarray, xy: np.ndarray, heights: np.ndarray, parallax: np.ndarray,
                         release_xy: np.ndarray, flight: tuple[np.ndarray, np.ndarray], nuisance: ShapeNuisance, *,
                         prior_offset: np.ndarray | None = None, min_sigma: float = 0.02,
-                        robust_scale: float = 0.1, bound: float = 4.0) -> np.ndarray:
+                        robust_scale: float = 0.1, bound: float = 4.0) -> tuple[np.ndarray, float]:
     """The simulated flight's nuisance inputs that best explain the whole measured path, with
     their parallax.
 
@@ -2129,8 +2129,10 @@ def fit_flight_nuisance(t: np.ndarray, xy: np.ndarray, heights: np.ndarray, para
 
     Returns
     -------
-    ndarray, shape (P,)
+    theta : ndarray, shape (P,)
         The change of the nuisances from the flight's, in sigma.
+    time_scale : float
+        ``k``: the flight's seconds per measured second (its ``z(k t)`` is the height at ``t``).
 
     Raises
     ------
@@ -2190,7 +2192,7 @@ def fit_flight_nuisance(t: np.ndarray, xy: np.ndarray, heights: np.ndarray, para
         sigma = new_sigma
         if converged:
             break
-    return x0[2:].copy()
+    return x0[2:].copy(), float(np.exp(x0[1]))
 
 
 # ------------------------------------------------------------------------------------ ground map

@@ -764,13 +764,14 @@ def _height_flight(disc, release, wind, trajectory, path: DronePath, ground_map:
     sigmas = _nuisance_sigmas(wind, params, throw, names)
     theta = np.zeros(len(sigmas))
     flight = trajectory
+    time_scale = 1.0
     parallax = detection_parallax(path, ground_map)
     for _ in range(rounds):
         nuisance = _shape_nuisance(disc, *_with_nuisance(release, wind, sigmas, theta, names), flight, params, throw,
                                    sigmas=sigmas, names=names)
         try:
-            step = fit_flight_nuisance(path.t, path.xy_raw, path.heights, parallax, path.release_point,
-                                       (flight.t, flight.position), nuisance, prior_offset=theta)
+            step, time_scale = fit_flight_nuisance(path.t, path.xy_raw, path.heights, parallax, path.release_point,
+                                                   (flight.t, flight.position), nuisance, prior_offset=theta)
         except ValueError as exc:
             logger.debug("throw %s: no height fit: %s", throw.id, exc)
             break
@@ -780,7 +781,7 @@ def _height_flight(disc, release, wind, trajectory, path: DronePath, ground_map:
             break
     logger.debug("throw %s: parallax heights from the release with %s", throw.id,
                  ", ".join(f"{n} {v:+.2f} sigma" for n, v in zip(names, theta)))
-    return flight, theta
+    return flight, theta, time_scale
 
 
 def _parallax_heights(trajectory, path: DronePath) -> tuple[np.ndarray, np.ndarray]:
@@ -1012,11 +1013,14 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
                 nuisance = _shape_nuisance(disc, release, wind, trajectory, params, throw)
                 path = _shaped_path(path, ground.ground_map, trajectory, settings=settings.drone,
                                     release_height=throw.release_height, nuisance=nuisance)
-                if settings.fit_parallax_heights:
+                if settings.fit_parallax_heights and path.landed:
                     # the heights come from the release corrected by the whole drone path; the
-                    # path is mapped with them (the reported simulation stays the measured one)
-                    heights_from, _ = _height_flight(disc, release, wind, trajectory, path, ground.ground_map,
-                                                     params, throw)
+                    # path is mapped with them (the reported simulation stays the measured one).
+                    # Not for a path that left the image or was lost: a part of the flight without
+                    # its landing time did not tell the lift (3 of the 6 such benchmark throws
+                    # got worse, docs/process.md)
+                    heights_from, _, _ = _height_flight(disc, release, wind, trajectory, path, ground.ground_map,
+                                                        params, throw)
                     path = path.remapped(ground.ground_map, _parallax_heights(heights_from, path),
                                          settings=settings.drone, release_height=throw.release_height)
                 update_yaw(path.heading, path.heading_unc, "drone path heading aligned with the simulated flight")
