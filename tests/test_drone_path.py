@@ -441,10 +441,11 @@ def _nose_nuisance(disc, release, wind, flight, sigma):
     """The flight's change per ``sigma`` of its nose (central differences), as a ShapeNuisance."""
     from dataclasses import replace
 
-    ends = [simulate(disc, replace(release, nose=release.nose + sign * sigma), wind) for sign in (1.0, -1.0)]
-    ends = [np.column_stack([np.interp(flight.t, f.t, f.position[:, c]) for c in range(3)]) for f in ends]
+    flights = [simulate(disc, replace(release, nose=release.nose + sign * sigma), wind) for sign in (1.0, -1.0)]
+    ends = [np.column_stack([np.interp(flight.t, f.t, f.position[:, c]) for c in range(3)]) for f in flights]
     change = (ends[0] - ends[1]) / 2
-    return ShapeNuisance(xy=change[:, :2, None], z=change[:, 2:], names=("nose",))
+    return ShapeNuisance(xy=change[:, :2, None], z=change[:, 2:], names=("nose",),
+                         flight_time=[(flights[0].t[-1] - flights[1].t[-1]) / 2])
 
 
 def test_fit_flight_nuisance_corrects_the_heights_of_a_wrong_nose():
@@ -490,6 +491,18 @@ def test_fit_flight_nuisance_corrects_the_heights_of_a_wrong_nose():
     assert rms(before) > 0.05 and rms(after) < 0.2 * rms(before)
     # the release time and heading stay those of the path being remapped
     assert (after.release_time, after.heading, after.heading_unc) == (path.release_time, path.heading, path.heading_unc)
+    # the landing time the drone saw is a datum: the true one keeps the nose; a late or early
+    # one moves it the way that lengthens or shortens the flight (here more nose flies
+    # shorter), a little only: the ground path pins the time scale
+    args = (before.t, before.xy_raw, before.heights, detection_parallax(before, ground_map), before.release_point,
+            (flight.t, flight.position), nuisance)
+    landed, _ = fit_flight_nuisance(*args, landing_time=truth.flight_time)
+    late, _ = fit_flight_nuisance(*args, landing_time=truth.flight_time + 1.0)
+    early, _ = fit_flight_nuisance(*args, landing_time=truth.flight_time - 1.0)
+    assert math.degrees(landed[0] * sigma) == pytest.approx(3.0, abs=0.6)
+    assert nuisance.flight_time[0] < 0 and late[0] < landed[0] < early[0]
+    with pytest.raises(ValueError, match="flight_time"):
+        ShapeNuisance(xy=nuisance.xy, z=nuisance.z, flight_time=[0.1, 0.2])
     with pytest.raises(ValueError, match="at least 8"):
         fit_flight_nuisance(before.t[:7], before.xy_raw[:7], before.heights[:7], np.zeros((7, 2)),
                             before.release_point, (flight.t, flight.position), nuisance)

@@ -369,7 +369,7 @@ def test_parallax_heights_follow_the_whole_drone_path_when_the_nose_is_wrong():
                      heights=np.zeros(n), heading=true_release.yaw, heading_unc=0.005, landed=True)
     before = path.remapped(drone, _parallax_heights(flight, path))
 
-    fitted, theta, _ = _height_flight(disc, measured, wind, flight, before, drone, params, throw)
+    fitted, theta = _height_flight(disc, measured, wind, flight, before, drone, params, throw)
     after = path.remapped(drone, _parallax_heights(fitted, path))
 
     def rms(p):

@@ -1800,11 +1800,15 @@ class ShapeNuisance:
         m of height per 1 sigma (the parallax of the mapped detections changes with it).
     names : tuple of str
         The P inputs (for the provenance), e.g. ``("nose", "roll", "wind_x", "wind_y")``.
+    flight_time : ndarray, shape (P,), optional
+        s of flight time per 1 sigma (:func:`fit_flight_nuisance` compares it with the landing
+        the drone saw).
     """
 
     xy: np.ndarray
     z: np.ndarray | None = None
     names: tuple[str, ...] = ()
+    flight_time: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         xy = np.asarray(self.xy, dtype=np.float64)
@@ -1816,6 +1820,11 @@ class ShapeNuisance:
             if z.shape != (xy.shape[0], xy.shape[2]):
                 raise ValueError(f"ShapeNuisance.z: expected shape {(xy.shape[0], xy.shape[2])}, got {z.shape}")
             object.__setattr__(self, "z", z)
+        if self.flight_time is not None:
+            flight_time = np.asarray(self.flight_time, dtype=np.float64)
+            if flight_time.shape != (xy.shape[2],):
+                raise ValueError(f"ShapeNuisance.flight_time: expected shape {(xy.shape[2],)}, got {flight_time.shape}")
+            object.__setattr__(self, "flight_time", flight_time)
         if self.names and len(self.names) != xy.shape[2]:
             raise ValueError(f"ShapeNuisance.names: {len(self.names)} names for {xy.shape[2]} inputs")
 
@@ -2093,7 +2102,8 @@ def detection_parallax(path: DronePath, ground_map: Any) -> np.ndarray:
 def fit_flight_nuisance(t: np.ndarray, xy: np.ndarray, heights: np.ndarray, parallax: np.ndarray,
                         release_xy: np.ndarray, flight: tuple[np.ndarray, np.ndarray], nuisance: ShapeNuisance, *,
                         prior_offset: np.ndarray | None = None, min_sigma: float = 0.02,
-                        robust_scale: float = 0.1, bound: float = 4.0) -> tuple[np.ndarray, float]:
+                        robust_scale: float = 0.1, bound: float = 4.0, landing_time: float | None = None,
+                        landing_sigma: float = 0.05) -> tuple[np.ndarray, float]:
     """The simulated flight's nuisance inputs that best explain the whole measured path, with
     their parallax.
 
@@ -2109,7 +2119,9 @@ def fit_flight_nuisance(t: np.ndarray, xy: np.ndarray, heights: np.ndarray, para
     of it. ``theta`` is standard normal under its prior around ``-prior_offset`` (the
     linearisation point's own nuisance values, when the fit is iterated with re-simulations);
     the detections are soft-L1 weighted beyond ``robust_scale`` m and in units of their residual
-    scatter (at least ``min_sigma``).
+    scatter (at least ``min_sigma``). With ``landing_time`` and ``nuisance.flight_time``, the
+    flight run at the time scale also lands when the drone saw the disc land
+    (``k t_land = T + flight_time theta``, sigma ``landing_sigma`` s of measured time).
 
     Parameters
     ----------
@@ -2126,6 +2138,10 @@ def fit_flight_nuisance(t: np.ndarray, xy: np.ndarray, heights: np.ndarray, para
         The nuisance values (in sigma) the flight was simulated with (default 0).
     bound : float
         |theta + prior_offset| is kept within this many sigma.
+    landing_time : float, optional
+        s since release when the drone saw the disc land (None: the landing was not seen).
+    landing_sigma : float
+        s, its 1-sigma uncertainty.
 
     Returns
     -------
@@ -2174,8 +2190,16 @@ def fit_flight_nuisance(t: np.ndarray, xy: np.ndarray, heights: np.ndarray, para
         observed = xy + parallax * (z - heights)[:, None]
         return (observed - model).ravel()
 
+    use_landing = landing_time is not None and nuisance.flight_time is not None and math.isfinite(landing_time)
+
     def residual(params, sigma):
-        return np.concatenate([residual_data(params) / sigma, params[2:] + offset])
+        parts = [residual_data(params) / sigma]
+        if use_landing:
+            # the flight, run at the time scale, lands when the drone saw the disc land
+            k = math.exp(params[1])
+            simulated = t_model[-1] + float(nuisance.flight_time @ params[2:])
+            parts.append([(k * landing_time - simulated) / (k * landing_sigma)])
+        return np.concatenate([*parts, params[2:] + offset])
 
     lower = np.concatenate([[-math.pi / 18, math.log(0.7)], -bound - offset])
     upper = np.concatenate([[math.pi / 18, math.log(1.4)], bound - offset])

@@ -676,12 +676,16 @@ def _shape_release(params: dict, throw: Throw, session: Session, release_xy, yaw
 #: the simulated release's inputs whose errors bend the early ground path sideways: the nose
 #: (the lift), the roll (the lift's horizontal part) and the wind's two horizontal components
 _SHAPE_NUISANCES = ("nose", "roll", "wind_x", "wind_y")
-#: the inputs fitted to the whole drone path for the parallax heights: the shape's, and the
-#: pitch and speed, which set the height profile as much as the nose (sample_102/03: pitch +1.5
-#: deg, 2.8 sigma; a 15 m high throw) but barely bend the early path sideways
+#: the inputs fitted to the whole drone path for the parallax heights: the shape's. With the
+#: pitch too, or the pitch and the speed, more throws got worse than better (sample_104/04
+#: 0.04 -> 0.33 m and 0.17 m; the speed ran to its 4 sigma bound against the fitted time scale)
 _HEIGHT_NUISANCES = _SHAPE_NUISANCES
 #: rounds of (fit the nuisances to the whole drone path -> re-simulate) for the parallax heights
 _HEIGHT_FIT_ROUNDS = 3
+#: s, 1 sigma of the drone's landing time in that fit (1.5 frames at 30 fps). Without it the
+#: fit traded nose for roll on train_507/03 (path RMS 0.11 -> 0.37 m, 0.20 m with it); 0.02 s
+#: and 0.1 s did worse on the 57 benchmark throws (docs/process.md)
+_LANDING_TIME_SIGMA = 0.05
 
 
 def _nuisance_sigmas(wind, params: dict, throw: Throw, names: Sequence[str] = _SHAPE_NUISANCES) -> np.ndarray:
@@ -726,16 +730,19 @@ def _shape_nuisance(disc, release, wind, trajectory, params: dict, throw: Throw,
 
     sigmas = _nuisance_sigmas(wind, params, throw, names) if sigmas is None else sigmas
     t = trajectory.t
-    xy_columns, z_columns = [], []
+    xy_columns, z_columns, times = [], [], []
     for j in range(len(names)):
-        ends = []
+        ends, flight_times = [], []
         for sign in (1.0, -1.0):
             flight = simulate(disc, *_with_nuisance(release, wind, sigmas, sign * np.eye(len(names))[j], names))
             ends.append(np.column_stack([np.interp(t, flight.t, flight.position[:, c]) for c in range(3)]))
+            flight_times.append(flight.t[-1])
         change = (ends[0] - ends[1]) / 2.0
         xy_columns.append(change[:, :2])
         z_columns.append(change[:, 2])
-    return ShapeNuisance(xy=np.stack(xy_columns, axis=2), z=np.stack(z_columns, axis=1), names=tuple(names))
+        times.append((flight_times[0] - flight_times[1]) / 2.0)
+    return ShapeNuisance(xy=np.stack(xy_columns, axis=2), z=np.stack(z_columns, axis=1), names=tuple(names),
+                         flight_time=np.array(times))
 
 
 def _height_flight(disc, release, wind, trajectory, path: DronePath, ground_map: Any, params: dict, throw: Throw,
@@ -752,6 +759,9 @@ def _height_flight(disc, release, wind, trajectory, path: DronePath, ground_map:
     linearisation at +-1 sigma is not faithful 2-3 sigma away). Only the parallax heights use
     this flight: the reported simulation stays the measured release's.
 
+    The drone's landing time is a datum of the fit (``_LANDING_TIME_SIGMA``): the flight time is
+    what the lift does to the heights, and without it the fit could trade the nose for the roll.
+
     Returns
     -------
     (trajectory, theta)
@@ -764,14 +774,15 @@ def _height_flight(disc, release, wind, trajectory, path: DronePath, ground_map:
     sigmas = _nuisance_sigmas(wind, params, throw, names)
     theta = np.zeros(len(sigmas))
     flight = trajectory
-    time_scale = 1.0
     parallax = detection_parallax(path, ground_map)
     for _ in range(rounds):
         nuisance = _shape_nuisance(disc, *_with_nuisance(release, wind, sigmas, theta, names), flight, params, throw,
                                    sigmas=sigmas, names=names)
         try:
-            step, time_scale = fit_flight_nuisance(path.t, path.xy_raw, path.heights, parallax, path.release_point,
-                                                   (flight.t, flight.position), nuisance, prior_offset=theta)
+            step, _ = fit_flight_nuisance(path.t, path.xy_raw, path.heights, parallax, path.release_point,
+                                          (flight.t, flight.position), nuisance, prior_offset=theta,
+                                          landing_time=float(path.t[-1]) if path.landed else None,
+                                          landing_sigma=_LANDING_TIME_SIGMA)
         except ValueError as exc:
             logger.debug("throw %s: no height fit: %s", throw.id, exc)
             break
@@ -781,7 +792,7 @@ def _height_flight(disc, release, wind, trajectory, path: DronePath, ground_map:
             break
     logger.debug("throw %s: parallax heights from the release with %s", throw.id,
                  ", ".join(f"{n} {v:+.2f} sigma" for n, v in zip(names, theta)))
-    return flight, theta, time_scale
+    return flight, theta
 
 
 def _parallax_heights(trajectory, path: DronePath) -> tuple[np.ndarray, np.ndarray]:
@@ -1019,8 +1030,8 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
                     # Not for a path that left the image or was lost: a part of the flight without
                     # its landing time did not tell the lift (3 of the 6 such benchmark throws
                     # got worse, docs/process.md)
-                    heights_from, _, _ = _height_flight(disc, release, wind, trajectory, path, ground.ground_map,
-                                                        params, throw)
+                    heights_from, _ = _height_flight(disc, release, wind, trajectory, path, ground.ground_map,
+                                                     params, throw)
                     path = path.remapped(ground.ground_map, _parallax_heights(heights_from, path),
                                          settings=settings.drone, release_height=throw.release_height)
                 update_yaw(path.heading, path.heading_unc, "drone path heading aligned with the simulated flight")
