@@ -750,8 +750,8 @@ def _height_flight(disc, release, wind, trajectory, path: DronePath, ground_map:
     """The simulated flight whose heights map the drone path's detections: the measured release
     with its inputs ``names`` fitted to the WHOLE drone path (with their parallax).
 
-    The measured release's errors (a nose that changes the lift, a pitch) change the heights
-    over the whole flight, and the parallax turns a height error into a ground error of ~0.5 m
+    The measured release's errors (a nose that changes the lift) change the heights over the
+    whole flight, and the parallax turns a height error into a ground error of ~0.5 m
     per m at 50 m from the drone's nadir (sample_102/01: nose +2.3 deg, path RMS 0.59 m). The
     ground path shows the same errors (:func:`trackkit.drone_path.fit_flight_nuisance`): the
     nuisances are fitted under their priors (the measured uncertainties), the release
@@ -1030,10 +1030,15 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
                     # Not for a path that left the image or was lost: a part of the flight without
                     # its landing time did not tell the lift (3 of the 6 such benchmark throws
                     # got worse, docs/process.md)
-                    heights_from, _ = _height_flight(disc, release, wind, trajectory, path, ground.ground_map,
-                                                     params, throw)
-                    path = path.remapped(ground.ground_map, _parallax_heights(heights_from, path),
-                                         settings=settings.drone, release_height=throw.release_height)
+                    try:
+                        heights_from, _ = _height_flight(disc, release, wind, trajectory, path, ground.ground_map,
+                                                         params, throw)
+                    except Exception as exc:  # a failed height fit only loses the correction
+                        logger.warning("throw %s: parallax heights of the measured release (height fit failed: "
+                                       "%s: %s)", throw.id, type(exc).__name__, exc)
+                    else:
+                        path = path.remapped(ground.ground_map, _parallax_heights(heights_from, path),
+                                             settings=settings.drone, release_height=throw.release_height)
                 update_yaw(path.heading, path.heading_unc, "drone path heading aligned with the simulated flight")
                 release, sim_reason = _release_parameters(params, throw, session, release_xy)
                 trajectory = simulate(disc, release, wind)
