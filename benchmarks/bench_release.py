@@ -59,6 +59,78 @@ def _decode_seconds(throw_dir: Path) -> float:
                if (throw_dir / f"{role}.mp4").exists())
 
 
+def _fitted_sigma(name: str, uncertainty: float) -> float:
+    """The fit's own 1-sigma (CSV units): `uncertainty` without the factor and floor it was reported with.
+
+    ``unc = factor * hypot(sigma, floor)`` (:func:`trackkit.release._measured`), inverted with the
+    constants in effect when the throw was measured, so that a cached measurement can be reported
+    again with other constants (:func:`_reported`).
+    """
+    from trackkit.release import COVERAGE_FACTORS, MODEL_ERROR_FLOORS
+    total = uncertainty / COVERAGE_FACTORS[name]
+    return math.sqrt(max(total ** 2 - MODEL_ERROR_FLOORS.get(name, 0.0) ** 2, 0.0)) if math.isfinite(total) else math.nan
+
+
+def _reported(row: dict) -> dict:
+    """`row` with its ``*_unc`` columns recomputed from its fitted sigmas and the current constants.
+
+    The errors do not depend on :data:`~trackkit.release.COVERAGE_FACTORS` and
+    :data:`~trackkit.release.MODEL_ERROR_FLOORS`, only the reported uncertainties do; this is what
+    :func:`trackkit.release._measured` would report now. Spin in % of the true rate, as the errors.
+    """
+    from trackkit.release import COVERAGE_FACTORS, MODEL_ERROR_FLOORS
+    out = dict(row)
+    for name in RELEASE_PARAMETERS:
+        unc = COVERAGE_FACTORS[name] * math.hypot(row["sigma_" + name], MODEL_ERROR_FLOORS.get(name, 0.0))
+        out[uncertainty_column(name)] = 100 * unc / row["truth_" + name] if name == "spin_radps" else unc
+    return out
+
+
+def _code_key() -> str:
+    """Hash of the measurement code: what a cached measurement is valid for.
+
+    The abstract syntax trees (comments and formatting do not count) of every module of
+    ``trackkit``, ``calibration`` and ``simcore``, with the two constants the calibration sets
+    (``COVERAGE_FACTORS``, ``MODEL_ERROR_FLOORS``) left out: changing them changes only the
+    reported uncertainties, which :func:`_reported` recomputes; any other change remeasures.
+    """
+    import ast
+    import hashlib
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for package in ("trackkit", "calibration", "simcore"):
+        for path in sorted((root / package).rglob("*.py")):
+            tree = ast.parse(path.read_text())
+            tree.body = [node for node in tree.body if not (
+                isinstance(node, (ast.Assign, ast.AnnAssign)) and any(
+                    isinstance(t, ast.Name) and t.id in ("COVERAGE_FACTORS", "MODEL_ERROR_FLOORS")
+                    for t in (node.targets if isinstance(node, ast.Assign) else [node.target])))]
+            digest.update(str(path.relative_to(root)).encode() + ast.dump(tree).encode())
+    return digest.hexdigest()[:16]
+
+
+def _measure_cached(measured: Path | None, folder: Path, handedness: str, style: str, timing: bool) -> list[dict]:
+    """:func:`_measure_session`, kept in ``measured/<session>.json`` while the code (:func:`_code_key`) is unchanged.
+
+    A cached session is measured again when the code changed, or when `timing` asks for decode
+    times it was measured without. The uncertainties are always recomputed with the current
+    constants (:func:`_reported`). ``measured=None``: always measure, cache nothing.
+    """
+    if measured is None:
+        return [_reported(r) for r in _measure_session(folder, handedness, style, timing)]
+    key = _code_key()
+    path = measured / f"{folder.name}.json"
+    if path.is_file():
+        cached = json.loads(path.read_text())
+        if cached.get("code") == key and cached.get("session") == str(folder) and (cached.get("timing") or not timing):
+            return [_reported(r) for r in cached["rows"]]
+        logging.info("%s: cache %s is for other code or without timing: measuring again", folder.name, path)
+    rows = _measure_session(folder, handedness, style, timing)
+    measured.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"code": key, "session": str(folder), "timing": timing, "rows": rows}))
+    return [_reported(r) for r in rows]
+
+
 def _measure_session(folder: Path, handedness: str, style: str, timing: bool) -> list[dict]:
     import tomllib
     cameras = load_cameras(folder / "truth" / "cameras.toml")
@@ -89,10 +161,12 @@ def _measure_session(folder: Path, handedness: str, style: str, timing: bool) ->
                 unc = p.uncertainty
             row[name] = err
             row[uncertainty_column(name)] = unc
+            row["sigma_" + name] = _fitted_sigma(name, p.uncertainty)
+            row["truth_" + name] = float(t[name])
             row[name + "_reason"] = p.reason
         rows.append(row)
         logging.info("%s/%s: %s", folder.name, t["throw"], {k: round(v, 3) for k, v in row.items()
-                                                            if isinstance(v, float)})
+                                                            if isinstance(v, float) and not k.startswith(("sigma_", "truth_"))})
     return rows
 
 
@@ -198,9 +272,106 @@ def _floor_and_factor(abs_err: np.ndarray, sigma: np.ndarray, groups: np.ndarray
     return round(best[1], 4), round(best[2], 3)
 
 
-def _calibrate(cache: Path, count: int, render: bool) -> dict:
-    """Coverage factor per parameter from training renders (`TRAINING`: seeds 501..508, 4 sample
-    throws each, and seeds 601 and 602, 2 and 3 throws at full size), the first ``count`` throws."""
+#: Coverage the calibration asks of the uncertainties on training sessions it did not see: pooled
+#: over the leave-one-session-out folds (:func:`_held_out_widening`), in each footage size. 95 %,
+#: not the 90 % the uncertainties promise: the held-out coverage of ~30 throws from 10 sessions is
+#: itself uncertain by several per cent, and the margin keeps the promise on new sessions.
+HELD_OUT_COVERAGE = 0.95
+
+
+def _held_out_widening(err: np.ndarray, sigma: np.ndarray, groups: np.ndarray, sessions: np.ndarray, *,
+                       floors: bool = True) -> dict:
+    """Floor and factor whose coverage holds on sessions the calibration did not see.
+
+    Throws of one session share one disc, colour, scene and set of cameras, and so an offset;
+    :func:`_floor_and_factor` fitted on all training throws sees only their sessions' offsets and
+    covers its own throws better than a new session's (the benchmark found 0.6-0.85 where the
+    training throws had 0.92-0.95). The rule, leave one session out:
+
+    1. Fit (floor, factor) with :func:`_floor_and_factor` (its `lowest` the
+       :func:`_session_offset_rms` of the same throws) on all sessions but one, and give the
+       held-out session's throws their uncertainty ``factor * hypot(sigma, floor)``; every
+       session held out once.
+    2. Widen every fold's uncertainties alike: the floor by `a` in quadrature (an offset the
+       fold's sessions did not show, as in a random-effects model) and the factor by ``k >= 1``;
+       for each `a` (0 to the 95th percentile of |error|, 41 steps; 0 only with
+       ``floors=False``) `k` is the smallest giving :data:`HELD_OUT_COVERAGE` of the held-out
+       throws of each footage size (`groups`).
+    3. Of these pairs the one whose widening of the fit on all sessions,
+       ``k * factor_all * hypot(sigma, hypot(floor_all, a))``, has the smallest median over
+       the training throws wins (the narrowest uncertainty the held-out coverage allows).
+
+    Parameters
+    ----------
+    err : ndarray, shape (N,)
+        Signed errors (finite), same units as `sigma`.
+    sigma : ndarray, shape (N,)
+        The fits' own 1-sigma uncertainties (no floor, no factor), positive.
+    groups : ndarray, shape (N,)
+        Footage size of each throw (the render preset).
+    sessions : ndarray, shape (N,)
+        Session of each throw.
+    floors : bool
+        False: factor only (floor 0, `a` = 0), as for the relative spin errors.
+
+    Returns
+    -------
+    dict
+        ``floor``, ``factor`` (the widened all-session fit: the constants), ``fit_all`` (the
+        all-session fit before widening, floor and factor), ``k``, ``a``, ``held_out_coverage``
+        per footage size before widening (``k = 1, a = 0``: the plain rule's out-of-session
+        coverage) and after, ``training_coverage`` after, and ``folds`` (held-out session ->
+        its fold's floor and factor).
+    """
+    abs_err = np.abs(err)
+    lowest = _session_offset_rms(err, sessions)
+    floor_all, factor_all = _floor_and_factor(abs_err, sigma, groups, floors=floors, lowest=lowest)
+    fold_floor, fold_factor, folds = np.empty(len(err)), np.empty(len(err)), {}
+    for name in np.unique(sessions):
+        held, train = sessions == name, sessions != name
+        fl, fa = _floor_and_factor(abs_err[train], sigma[train], groups[train], floors=floors,
+                                   lowest=_session_offset_rms(err[train], sessions[train]))
+        fold_floor[held], fold_factor[held] = fl, fa
+        folds[str(name)] = (fl, fa)
+
+    def held_unc(a: float, k: float = 1.0) -> np.ndarray:
+        return k * fold_factor * np.hypot(sigma, np.hypot(fold_floor, a))
+
+    def coverage(unc: np.ndarray) -> dict:
+        return {str(g): round(float(np.mean(abs_err[groups == g] <= unc[groups == g])), 3) for g in np.unique(groups)}
+
+    best = None
+    for a in np.linspace(0.0, float(np.percentile(abs_err, 95)), 41) if floors else [0.0]:
+        ratio = abs_err / held_unc(a)
+        k = 1.0
+        for g in np.unique(groups):
+            r = np.sort(ratio[groups == g])
+            # the smallest k covering ceil(HELD_OUT_COVERAGE * n) of the group's n held-out throws
+            k = max(k, float(r[math.ceil(HELD_OUT_COVERAGE * len(r) - 1e-9) - 1]))
+        k = math.ceil(k * 1000) / 1000  # rounded up: the rounding may not lose coverage
+        price = float(np.median(k * factor_all * np.hypot(sigma, np.hypot(floor_all, a))))
+        if best is None or price < best[0] - 1e-12:
+            best = (price, float(a), k)
+    _, a, k = best
+    floor = math.ceil(math.hypot(floor_all, a) * 1e4) / 1e4
+    factor = max(1.645, math.ceil(k * factor_all * 1000) / 1000)
+    return {"floor": floor, "factor": factor, "fit_all": (floor_all, factor_all), "k": k, "a": round(a, 4),
+            "held_out_coverage_before": coverage(held_unc(0.0)),
+            "held_out_coverage": coverage(held_unc(a, k)),
+            "training_coverage": round(float(np.mean(abs_err <= factor * np.hypot(sigma, floor))), 3),
+            "folds": folds}
+
+
+def _calibrate(cache: Path, count: int, render: bool, measured: Path | None = None) -> dict:
+    """Floors and factors from the training renders, widened to hold out of session.
+
+    `TRAINING` (seeds 501..508, 4 sample-size throws each; 601 and 602, 2 and 3 at full size),
+    the first `count` throws, measured once per code version into `measured`
+    (:func:`_measure_cached`). Per parameter: the ratios |error| / fitted sigma, the coverage and
+    median uncertainty with the current constants, the session offsets, and the
+    leave-one-session-out rule (:func:`_held_out_widening`) with the coverage and median
+    uncertainty it gives; ``constants``: the values for ``trackkit/release.py``.
+    """
     from trackkit.release import COVERAGE_FACTORS, MODEL_ERROR_FLOORS
     rows = []
     for spec in TRAINING:
@@ -212,33 +383,44 @@ def _calibrate(cache: Path, count: int, render: bool) -> dict:
         folder = _session(cache, f"train_{spec['seed']}", render, throws=throws, preset=preset,
                           handedness=hand, style=style, **spec)
         if folder is not None:
-            rows += [dict(row, group=preset) for row in _measure_session(folder, hand, style, timing=False)]
-    out = {"throws": len(rows)}
+            rows += [dict(row, group=preset) for row in _measure_cached(measured, folder, hand, style, timing=False)]
+    out = {"throws": len(rows), "sessions": sorted({r["session"] for r in rows}),
+           "code": _code_key(), "held_out_coverage_asked": HELD_OUT_COVERAGE}
+    constants = {"COVERAGE_FACTORS": {}, "MODEL_ERROR_FLOORS": {}}
+    groups = np.array([r["group"] for r in rows])
+    sessions = np.array([r["session"] for r in rows])
     for name in RELEASE_PARAMETERS:
         err = np.array([r[name] for r in rows], float)
-        # the fitted 1-sigma: the reported uncertainty without the current factor and floor
-        total = np.array([r[uncertainty_column(name)] for r in rows], float) / COVERAGE_FACTORS[name]
-        floor = MODEL_ERROR_FLOORS.get(name, 0.0)
+        unc_now = np.array([r[uncertainty_column(name)] for r in rows], float)
+        sigma = np.array([r["sigma_" + name] for r in rows], float)
         if name == "spin_radps":
-            floor = 0.0  # errors in % here; no spin floor
-        sigma = np.sqrt(np.maximum(total ** 2 - floor ** 2, 0.0))
+            # errors in % of the true rate; release.py has no relative floor: factor only
+            sigma = 100 * sigma / np.array([r["truth_" + name] for r in rows], float)
         ok = np.isfinite(err) & np.isfinite(sigma) & (sigma > 0)
-        z = np.abs(err[ok]) / sigma[ok]
-        groups = np.array([r["group"] for r in rows])
-        sessions = np.array([r["session"] for r in rows])
-        offset = _session_offset_rms(err[ok], sessions[ok]) if ok.any() else 0.0
-        # the spin's errors are relative (%), and release.py has no relative floor: factor only
-        floor_fit = (_floor_and_factor(np.abs(err[ok]), sigma[ok], groups[ok], floors=not name.startswith("spin"),
-                                       lowest=offset) if ok.any() else (None, None))
-        out[name] = {"measured": int(ok.sum()),
-                     "factor_p90": round(float(np.percentile(z, 90)), 3) if ok.any() else None,
-                     f"factor_p{CALIBRATION_PERCENTILE}": (round(float(np.percentile(z, CALIBRATION_PERCENTILE)), 3)
-                                                           if ok.any() else None),
-                     "coverage_now": (round(float(np.mean(np.abs(err[ok]) <= COVERAGE_FACTORS[name] * np.hypot(
-                         sigma[ok], floor))), 3) if ok.any() else None),
-                     "session_offset_rms": round(offset, 4),
-                     "floor_and_factor": floor_fit,
-                     "z": [round(float(v), 2) for v in np.sort(z)]}
+        entry = {"measured": int(ok.sum())}
+        if ok.any():
+            z = np.abs(err[ok]) / sigma[ok]
+            rule = _held_out_widening(err[ok], sigma[ok], groups[ok], sessions[ok], floors=not name.startswith("spin"))
+            new_unc = rule["factor"] * np.hypot(sigma[ok], rule["floor"])
+            entry.update({
+                "factor_p90": round(float(np.percentile(z, 90)), 3),
+                f"factor_p{CALIBRATION_PERCENTILE}": round(float(np.percentile(z, CALIBRATION_PERCENTILE)), 3),
+                "coverage_now": round(float(np.mean(np.abs(err[ok]) <= unc_now[ok])), 3),
+                "median_unc_now": round(float(np.median(unc_now[ok])), 4),
+                "session_offset_rms": round(_session_offset_rms(err[ok], sessions[ok]), 4),
+                "floor_and_factor": rule["fit_all"],
+                "held_out": rule,
+                "median_unc_new": round(float(np.median(new_unc)), 4),
+                "z": [round(float(v), 2) for v in np.sort(z)]})
+            constants["COVERAGE_FACTORS"][name] = rule["factor"]
+            if rule["floor"] > 0:
+                constants["MODEL_ERROR_FLOORS"][name] = rule["floor"]
+        else:
+            constants["COVERAGE_FACTORS"][name] = COVERAGE_FACTORS[name]
+            if MODEL_ERROR_FLOORS.get(name):
+                constants["MODEL_ERROR_FLOORS"][name] = MODEL_ERROR_FLOORS[name]
+        out[name] = entry
+    out["constants"] = constants
     return out
 
 
@@ -255,13 +437,17 @@ def main() -> None:
                         help="instead: measure this many training throws (seeds 501..508, never "
                              "benchmarked) and print the coverage factor each parameter needs "
                              "(CALIBRATION_PERCENTILE of |error| / fitted 1-sigma)")
+    parser.add_argument("--measured", type=Path, default=None,
+                        help="folder caching each session's measurement (errors and fitted sigmas) while the "
+                             "measurement code is unchanged: reruns with other constants measure nothing")
+    parser.add_argument("--no-timing", action="store_true", help="skip the decode floor (no speed figures)")
     parser.add_argument("-v", "--verbose", action="store_true")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
     args.cache.mkdir(parents=True, exist_ok=True)
     render = not args.no_render
     if args.calibrate:
-        print(json.dumps(_calibrate(args.cache, args.calibrate, render), indent=1))
+        print(json.dumps(_calibrate(args.cache, args.calibrate, render, args.measured), indent=1))
         return
     report = {}
     groups = {}
@@ -271,7 +457,7 @@ def main() -> None:
         n = min(4, args.sample - 4 * k)
         folder = _session(args.cache, f"sample_{101 + k}", render, seed=101 + k, throws=n, preset="sample")
         if folder is not None:
-            rows += _measure_session(folder, "right", "backhand", timing=True)
+            rows += _measure_cached(args.measured, folder, "right", "backhand", timing=not args.no_timing)
     groups["sample"] = rows
     rows = []
     if args.full:
@@ -279,7 +465,7 @@ def main() -> None:
         folder = args.full_session or _session(args.cache, "full_201", render, seed=201, throws=args.full,
                                                preset="full")
         if folder is not None:
-            rows += _measure_session(folder, "right", "backhand", timing=True)[:args.full]
+            rows += _measure_cached(args.measured, folder, "right", "backhand", timing=not args.no_timing)[:args.full]
     groups["full"] = rows
     rows = []
     variants = [("left", "backhand", "cd1", "blue"), ("right", "forehand", "fd2", "pink"),
@@ -290,7 +476,7 @@ def main() -> None:
         folder = _session(args.cache, f"other_{301 + k}", render, seed=301 + k, throws=1, preset="sample",
                           handedness=hand, style=style, disc=disc, color=colour)
         if folder is not None:
-            rows += _measure_session(folder, hand, style, timing=False)
+            rows += _measure_cached(args.measured, folder, hand, style, timing=False)
     groups["other"] = rows
     for name, rows in groups.items():
         if rows:
