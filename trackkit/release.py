@@ -56,38 +56,48 @@ log = logging.getLogger(__name__)
 NEAR_ROLES = ("back", "side", "ground")
 #: Seconds of flight after the first clean detection used by the fits.
 FIT_WINDOW = 0.15
-#: Factor applied to each fitted 1-sigma uncertainty so that the reported uncertainty
-#: (``*_unc``) covers the true error in >= 90 % of throws: the 95th percentile (a margin over
-#: the 90th, so that the coverage holds on throws the calibration never saw) of |error| / fitted
-#: sigma over training renders (``bench_release.py --calibrate 45``: seeds never benchmarked;
-#: train_501..508, 4 sample-size throws each: right backhand 501, 502, 505, 507; left forehand
-#: 503; right forehand 504, 508; left backhand 506; and train_601 and train_602, 2 and 3 throws
-#: at the real cameras' 2704x1520, where the fits are tighter but the model errors are not; 35 of
-#: 37 with spin), taken in each of the two sizes separately and the larger kept (pooled, the 5
-#: real-size training throws are outvoted by the 32 sample-size ones), never below the Gaussian
-#: 1.645. The fitted sigmas are the fits' covariances scaled by their reduced chi-square, plus
-#: :data:`MODEL_ERROR_FLOORS` in quadrature (calibrated with the factor); a factor well above 2
-#: (pitch 3.2, roll 2.7, spin 3.1) measures model errors the covariance does not carry. See
-#: docs/estimators.md.
+#: Factor applied to each fitted 1-sigma uncertainty (with :data:`MODEL_ERROR_FLOORS` in
+#: quadrature) so that the reported uncertainty (``*_unc``) covers the true error in >= 90 % of
+#: throws of sessions the calibration never saw. The fitted sigmas are the fits' covariances
+#: scaled by their reduced chi-square; factors well above 2 (pitch, roll, spin) measure model
+#: errors the covariances do not carry.
+#:
+#: Rule (``bench_release.py --no-render --calibrate 45 --measured /tmp/cov/measured``, which prints
+#: these values under "constants"): training renders only, seeds never benchmarked: train_501..508
+#: (4 sample-size throws each: right backhand 501, 502, 505, 507; left forehand 503; right
+#: forehand 504, 508; left backhand 506) and train_601, train_602 (2 and 3 throws at the real
+#: cameras' 2704x1520), 37 throws, 35 with spin. A session shares one disc, colour, scene and
+#: camera set, so its throws share an offset, and a fit on all training throws covers them
+#: better than a new session's: (1) per footage size the 95th percentile of |error| /
+#: hypot(sigma, floor), the larger size's kept, never below 1.645, with the floor (never below
+#: the training sessions' RMS offset) giving the narrowest median uncertainty
+#: (``_floor_and_factor``); (2) the same fit leaving each training session out in turn gives the
+#: held-out session's throws their uncertainties; (3) the floor is widened in quadrature and the
+#: factor multiplied (k >= 1) by the cheapest amounts that cover >= 95 % of the held-out throws
+#: in each footage size, and the fit on all sessions widened alike (``_held_out_widening``).
+#: Held out of session the unwidened fit covered only speed 0.81, roll 0.91, yaw 0.94, spin 0.93
+#: of the sample-size throws and pitch, nose, yaw 0.8 of the 5 real-size ones (training coverage
+#: 0.92-0.95): hence k = speed 1.174, pitch 1.382, spin 1.268; nose, roll, yaw widen the floor
+#: (k 1.007-1.026). See docs/estimators.md ("Coverage held out of session").
 COVERAGE_FACTORS = {
-    "speed_mps": 2.138,
-    "pitch_deg": 3.172,
-    "nose_deg": 1.673,
-    "roll_deg": 2.662,
-    "yaw_deg": 1.655,
-    "spin_radps": 3.091,
-    "spin_frames_per_rev": 3.074,
+    "speed_mps": 2.511,
+    "pitch_deg": 4.384,
+    "nose_deg": 1.685,
+    "roll_deg": 2.716,
+    "yaw_deg": 1.699,
+    "spin_radps": 3.92,
+    "spin_frames_per_rev": 3.895,
 }
 #: Model error (1-sigma, CSV units) added in quadrature to a fit's sigma before the coverage
 #: factor: the error the fits' covariances do not carry (on the training throws the
 #: multi-camera speed sigmas are 0.04-0.12 m/s against errors up to 0.38 m/s; nose carries the
-#: ground camera's silhouette bias). Chosen with the factor on the same training throws as the
-#: pair giving the narrowest median reported uncertainty at 95 % training coverage in each size
-#: (``bench_release.py --calibrate``), and never below the RMS of the training sessions' own
-#: systematic errors (a session shares one disc, colour, scene and camera set: roll 0.50 deg,
-#: nose 0.13 deg, speed 0.026 m/s); none where neither asks for one (pitch) and none for the spin
-#: (its floor would be relative).
-MODEL_ERROR_FLOORS = {"speed_mps": 0.061, "nose_deg": 1.156, "roll_deg": 0.505, "yaw_deg": 0.057}
+#: ground camera's silhouette bias), and the part of it a session shares. Calibrated with the
+#: factor by the rule above: the all-session fit (speed 0.061 m/s, nose 1.156 deg, roll 0.505 deg
+#: (the training sessions' RMS offset, its lower bound), yaw 0.057 deg) widened in quadrature by
+#: the held-out sessions' need (nose 0.748, roll 0.226, yaw 0.032 deg; speed none: its factor
+#: widening was cheaper). None where no fit asks for one (pitch) and none for the spin (its
+#: floor would be relative).
+MODEL_ERROR_FLOORS = {"speed_mps": 0.0612, "nose_deg": 1.377, "roll_deg": 0.5531, "yaw_deg": 0.0653}
 
 
 @dataclass(frozen=True)
