@@ -13,6 +13,14 @@ Groups: ``sample`` (the sample preset, right-handed backhand), ``full`` (the rea
 the tests never use). Spin errors are relative (%).
 
     .venv/bin/python benchmarks/bench_release.py [--sample 20] [--full 5] [--other 6] [--full-session PATH]
+
+``--calibrate 45`` instead measures the training sessions (never benchmarked) and prints the
+floors and factors for ``trackkit/release.py`` (``constants``), calibrated to hold on sessions
+the calibration did not see (:func:`_held_out_widening`). ``--measured DIR`` keeps each session's
+measurement (errors and fitted sigmas) while the measurement code is unchanged, so that a rerun
+with other constants, or the benchmark after a recalibration, measures nothing:
+
+    .venv/bin/python benchmarks/bench_release.py --no-render --calibrate 45 --measured /tmp/cov/measured
 """
 
 from __future__ import annotations
@@ -434,9 +442,9 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=Path("/tmp/bench_sessions"))
     parser.add_argument("--no-render", action="store_true", help="use only sessions already rendered")
     parser.add_argument("--calibrate", type=int, default=0,
-                        help="instead: measure this many training throws (seeds 501..508, never "
-                             "benchmarked) and print the coverage factor each parameter needs "
-                             "(CALIBRATION_PERCENTILE of |error| / fitted 1-sigma)")
+                        help="instead: measure this many training throws (TRAINING: seeds 501..508, 601, "
+                             "602, never benchmarked) and print the floor and factor each parameter needs "
+                             "to cover HELD_OUT_COVERAGE of held-out training sessions ('constants')")
     parser.add_argument("--measured", type=Path, default=None,
                         help="folder caching each session's measurement (errors and fitted sigmas) while the "
                              "measurement code is unchanged: reruns with other constants measure nothing")

@@ -18,7 +18,7 @@ import pytest
 from calibration.files import load_cameras
 from trackkit.estimators.motion import GRAVITY, CameraTrackData
 from trackkit.recording import RecordingSettings
-from trackkit.release import (MAX_NORMALIZED_RMS, REVIEW_KEEP, _gated_motion, _implausible_motion,
+from trackkit.release import (COVERAGE_FACTORS, MAX_NORMALIZED_RMS, REVIEW_KEEP, _gated_motion, _implausible_motion,
                               measure_release)
 from trackkit.video import ReviewFrames, probe, read_frames
 
@@ -190,8 +190,11 @@ def test_backwards_timestamps_name_the_file(broken_throws):
     assert str(c / "ground.mp4") in status and "timestamp" in status
     assert m.cameras["side"].status == "ok"
     speed = m.parameters["speed_mps"]
-    # truth 17.664 m/s; one camera fewer: a wider but honest uncertainty (2.0 m/s when measured), not an unbounded one
-    assert speed.ok and abs(speed.value - 17.664) <= speed.uncertainty < 2.5, (speed.value, speed.uncertainty)
+    # truth 17.664 m/s; one camera fewer: a wider but honest uncertainty, not an unbounded one. The
+    # bound is on the 1-sigma before the coverage factor (0.97 m/s when measured, reported 2.44 m/s
+    # with the factor 2.511), so that a recalibrated factor does not move it
+    assert speed.ok and abs(speed.value - 17.664) <= speed.uncertainty < 1.2 * COVERAGE_FACTORS["speed_mps"], (
+        speed.value, speed.uncertainty)
 
 
 def test_overlays_for_the_review(broken_throws):
