@@ -100,7 +100,8 @@ def _code_key() -> str:
     The abstract syntax trees (comments and formatting do not count) of every module of
     ``trackkit``, ``calibration`` and ``simcore``, with the two constants the calibration sets
     (``COVERAGE_FACTORS``, ``MODEL_ERROR_FLOORS``) left out: changing them changes only the
-    reported uncertainties, which :func:`_reported` recomputes; any other change remeasures.
+    reported uncertainties, which :func:`_reported` recomputes; any other change remeasures. And
+    this file's :func:`_measure_session` and :func:`_fitted_sigma` (what a row holds).
     """
     import ast
     import hashlib
@@ -114,6 +115,10 @@ def _code_key() -> str:
                     isinstance(t, ast.Name) and t.id in ("COVERAGE_FACTORS", "MODEL_ERROR_FLOORS")
                     for t in (node.targets if isinstance(node, ast.Assign) else [node.target])))]
             digest.update(str(path.relative_to(root)).encode() + ast.dump(tree).encode())
+    # and what this file does with a measurement (not the calibration rule: changing it remeasures nothing)
+    here = ast.parse(Path(__file__).read_text())
+    digest.update("".join(ast.dump(node) for node in here.body if isinstance(node, ast.FunctionDef)
+                          and node.name in ("_measure_session", "_fitted_sigma")).encode())
     return digest.hexdigest()[:16]
 
 
