@@ -111,8 +111,9 @@ class Measured:
     value : float
         In CSV units (m/s, degrees, rad/s, frames); NaN when not measured.
     uncertainty : float
-        Same units; a bound expected to cover the true error in >= 90 % of throws (fit
-        1-sigma times :data:`COVERAGE_FACTORS`); NaN when not measured.
+        Same units; a bound expected to cover the true error in >= 90 % of throws (the fit's
+        1-sigma with :data:`MODEL_ERROR_FLOORS` added in quadrature, times
+        :data:`COVERAGE_FACTORS`); NaN when not measured.
     provenance : str
         Cameras, frames and method.
     reason : str
