@@ -56,6 +56,10 @@ class SearchResult:
         When the search ran at full resolution: ``{"origin": (x0, y0), "frames": (M,) int,
         "pts": (M,) s, "images": (M, h, w) uint8 luma}``, the decoded region of every frame, so
         that the measure pass need not decode the video a second time; else empty.
+    stopped_early : int or None
+        Index of the last frame decoded when the search stopped early, the flight found and
+        gone (:func:`search_flight`); None when it decoded the whole video. The frames after it
+        were not decoded: not in ``stack``, not seen by a ``tap``, their problems unseen.
     """
 
     frames: NDArray[np.int64]
@@ -66,6 +70,7 @@ class SearchResult:
     all_pts: NDArray[np.float64]
     truncated: str = ""
     stack: dict = field(default_factory=dict, repr=False)
+    stopped_early: int | None = None
 
 
 @dataclass(frozen=True)
@@ -174,6 +179,84 @@ def _roi_from(pixels: NDArray, size: tuple[int, int], margin: float) -> tuple[in
     return x0, y0, x1, y1
 
 
+class _Linker:
+    """Greedy constant-velocity linking that can be extended with more frames.
+
+    The same tracks as :func:`_link` on all the frames added so far (the search's checkpoints
+    link a growing list of candidates). The greedy pass goes through the start frames in order;
+    a track that stopped on its misses before the last frame added so far, and every start
+    frame before the first track that reached that last frame, cannot change with more frames,
+    so :meth:`tracks` links again only from that start frame on.
+    """
+
+    def __init__(self, frame_gap_max: int = 2, min_step: float = 0.5, max_step: float = 200.0) -> None:
+        self.frame_gap_max, self.min_step, self.max_step = frame_gap_max, min_step, max_step
+        self.cands: list[NDArray] = []
+        self._used: list[NDArray] = []  # candidates taken by the settled tracks
+        self._settled: list[list[tuple[int, int]]] = []
+        self._resume = 0  # first start frame not settled
+
+    def add(self, cands: list[NDArray]) -> None:
+        """Append the candidates of the next frames."""
+        self.cands.extend(cands)
+        self._used.extend(np.zeros(len(c), bool) for c in cands)
+
+    def tracks(self) -> list[list[tuple[int, int]]]:
+        """Tracks (lists of ``(frame_position, candidate_index)``) through the frames added so far."""
+        cands, n = self.cands, len(self.cands)
+        used = {k: self._used[k].copy() for k in range(self._resume, n)}
+        fresh: list[list[tuple[int, int]]] = []
+        open_from = None  # first start frame of a track that reached the last frame
+        for k in range(self._resume, n - 1):
+            for i in range(len(cands[k])):
+                if used[k][i]:
+                    continue
+                best = None
+                for j in range(len(cands[k + 1])):
+                    d = np.linalg.norm(cands[k + 1][j, :2] - cands[k][i, :2])
+                    ratio = cands[k + 1][j, 2] / max(cands[k][i, 2], 1.0)
+                    if self.min_step <= d <= self.max_step and 0.4 < ratio < 2.5 and (best is None or d < best[0]):
+                        best = (d, j)
+                if best is None:
+                    continue
+                track = [(k, i), (k + 1, best[1])]
+                pos = [cands[k][i, :2], cands[k + 1][best[1], :2]]
+                kk = k + 1
+                misses = 0
+                while kk + 1 < n and misses <= self.frame_gap_max:
+                    vel = pos[-1] - pos[-2] if len(pos) >= 2 else np.zeros(2)
+                    steps = (kk + 1) - track[-1][0]
+                    pred = pos[-1] + vel / max(track[-1][0] - track[-2][0], 1) * steps
+                    gate = max(3.0, 0.35 * np.linalg.norm(vel)) * steps
+                    c = cands[kk + 1]
+                    if len(c):
+                        d = np.linalg.norm(c[:, :2] - pred, axis=1)
+                        j = int(np.argmin(d))
+                        ratio = c[j, 2] / max(cands[track[-1][0]][track[-1][1], 2], 1.0)
+                        if d[j] < gate and 0.33 < ratio < 3.0:
+                            track.append((kk + 1, j))
+                            pos.append(c[j, :2])
+                            misses = 0
+                            kk += 1
+                            continue
+                    misses += 1
+                    kk += 1
+                if misses <= self.frame_gap_max and open_from is None:
+                    open_from = k  # more frames could extend this track (or make it one)
+                if len(track) >= 4:
+                    for (a, b) in track:
+                        used[a][b] = True
+                    fresh.append(track)
+        settle = n - 1 if open_from is None else open_from
+        for track in fresh:
+            if track[0][0] < settle:
+                self._settled.append(track)
+                for (a, b) in track:
+                    self._used[a][b] = True
+        self._resume = max(self._resume, settle)
+        return self._settled + [t for t in fresh if t[0][0] >= settle]
+
+
 def _link(cands: list[NDArray], frame_gap_max: int = 2, min_step: float = 0.5, max_step: float = 200.0
           ) -> list[list[tuple[int, int]]]:
     """Greedy constant-velocity tracks through per-frame candidates.
@@ -181,48 +264,9 @@ def _link(cands: list[NDArray], frame_gap_max: int = 2, min_step: float = 0.5, m
     cands[k]: (M_k, 3) rows (x, y, area) in working pixels. Returns tracks as lists of
     (frame_position, candidate_index).
     """
-    tracks: list[list[tuple[int, int]]] = []
-    used = [np.zeros(len(c), bool) for c in cands]
-    n = len(cands)
-    for k in range(n - 1):
-        for i in range(len(cands[k])):
-            if used[k][i]:
-                continue
-            best = None
-            for j in range(len(cands[k + 1])):
-                d = np.linalg.norm(cands[k + 1][j, :2] - cands[k][i, :2])
-                ratio = cands[k + 1][j, 2] / max(cands[k][i, 2], 1.0)
-                if min_step <= d <= max_step and 0.4 < ratio < 2.5 and (best is None or d < best[0]):
-                    best = (d, j)
-            if best is None:
-                continue
-            track = [(k, i), (k + 1, best[1])]
-            pos = [cands[k][i, :2], cands[k + 1][best[1], :2]]
-            kk = k + 1
-            misses = 0
-            while kk + 1 < n and misses <= frame_gap_max:
-                vel = pos[-1] - pos[-2] if len(pos) >= 2 else np.zeros(2)
-                steps = (kk + 1) - track[-1][0]
-                pred = pos[-1] + vel / max(track[-1][0] - track[-2][0], 1) * steps
-                gate = max(3.0, 0.35 * np.linalg.norm(vel)) * steps
-                c = cands[kk + 1]
-                if len(c):
-                    d = np.linalg.norm(c[:, :2] - pred, axis=1)
-                    j = int(np.argmin(d))
-                    ratio = c[j, 2] / max(cands[track[-1][0]][track[-1][1], 2], 1.0)
-                    if d[j] < gate and 0.33 < ratio < 3.0:
-                        track.append((kk + 1, j))
-                        pos.append(c[j, :2])
-                        misses = 0
-                        kk += 1
-                        continue
-                misses += 1
-                kk += 1
-            if len(track) >= 4:
-                for (a, b) in track:
-                    used[a][b] = True
-                tracks.append(track)
-    return tracks
+    linker = _Linker(frame_gap_max, min_step, max_step)
+    linker.add(cands)
+    return linker.tracks()
 
 
 #: Percentiles of the fan's image speeds that bound a flying disc's (slow end, fast end).
@@ -468,8 +512,176 @@ def _frame_candidates(image: NDArray, background: NDArray, area_min: float, area
 _KERNEL3 = np.ones((3, 3), np.uint8)
 
 
+#: Video time between the search's checkpoints, s: at each the frames decoded since the last one
+#: get their (provisional) candidates and the tracks are linked again; a flight leaves a near
+#: camera's view in well under a second, so checking 4 times a second stops within a quarter of
+#: a second of the earliest moment the flight could be called found.
+EARLY_STOP_CHECK_SECONDS = 0.1
+#: Most times the search runs on the frames decoded so far, at checkpoints whose provisional
+#: choice passes: each costs what the search costs on them, so a camera whose provisional and
+#: final choices disagree goes on decoding to the end after that many.
+EARLY_STOP_MAX_TRIALS = 2
+#: Growth of the decoded frames at which the checkpoints take their provisional background
+#: again: their candidates only decide when to run the search on the frames decoded so far.
+EARLY_STOP_BACKGROUND_GROWTH = 1.5
+#: Fewest detections of a track that stops the search early, s of video: the side and ground
+#: cameras see a flying disc for 0.15-0.3 s and the back camera longer (benchmark throws); a
+#: track this long with every weight at its maximum is no fragment of the flight or of the body.
+EARLY_STOP_MIN_TRACK_SECONDS = 0.06
+#: Video after the chosen track's last detection with nothing continuing it, s, before the
+#: search stops: 24 frames at 240 fps, eight times the linking's gap, so a disc missed for a few
+#: frames (a bright background, the hand in front) is not taken to have left the view.
+EARLY_STOP_AFTER_END_SECONDS = 0.1
+
+
+#: Frames of the search's temporal-median background (spread over the decoded frames).
+BACKGROUND_FRAMES = 31
+
+
+def _median_network(n: int, rank: int) -> list[tuple[int, int]]:
+    """Compare-exchange pairs that put the ``rank``-th smallest of ``n`` values at ``rank``.
+
+    Batcher's odd-even merge sort of the next power of two (inputs past ``n`` padded with the
+    largest value, so the ranks below ``n`` are those of the ``n`` values), keeping only the
+    comparators the output at ``rank`` depends on.
+    """
+    size = 1 << max(n - 1, 1).bit_length()
+    pairs = []
+    p = 1
+    while p < size:
+        k = p
+        while k >= 1:
+            for j in range(k % p, size - k, 2 * k):
+                for i in range(min(k, size - j - k)):
+                    if (i + j) // (2 * p) == (i + j + k) // (2 * p):
+                        pairs.append((i + j, i + j + k))
+            k //= 2
+        p *= 2
+    need, kept = {rank}, []
+    for a, b in reversed(pairs):
+        if a in need or b in need:
+            kept.append((a, b))
+            need |= {a, b}
+    return kept[::-1]
+
+
+_MEDIAN_PAIRS = _median_network(BACKGROUND_FRAMES, BACKGROUND_FRAMES // 2)
+
+
+def _background(stack: NDArray) -> NDArray:
+    """Temporal median of :data:`BACKGROUND_FRAMES` frames spread over ``stack`` (float32).
+
+    With that many (odd) frames the median is their middle value, found with a selection
+    network of per-pixel min/max (OpenCV) on strips of rows that stay in cache: the same values
+    as ``np.median`` 20-50 times faster (the search takes it at every checkpoint).
+    """
+    sample = stack[np.linspace(0, len(stack) - 1, min(len(stack), BACKGROUND_FRAMES)).astype(int)]
+    if len(sample) < BACKGROUND_FRAMES or BACKGROUND_FRAMES % 2 == 0:
+        return np.median(sample, axis=0).astype(np.float32)
+    out = np.empty(sample.shape[1:], np.float32)
+    for r0 in range(0, sample.shape[1], 64):
+        v = [np.ascontiguousarray(sample[i, r0:r0 + 64]) for i in range(len(sample))]
+        v += [np.full_like(v[0], 255)] * (max(max(_MEDIAN_PAIRS)) + 1 - len(v))
+        for a, b in _MEDIAN_PAIRS:
+            v[a], v[b] = cv2.min(v[a], v[b]), cv2.max(v[a], v[b])
+        out[r0:r0 + 64] = v[BACKGROUND_FRAMES // 2]
+    return out
+
+
+@dataclass
+class _Choice:
+    """The weights of the search's track choice for one camera (fan geometry computed once)."""
+
+    camera: object
+    release_height: float
+    d_med: float
+    q: int
+    origin: tuple[int, int]
+    near: float
+    release_px: NDArray
+    fan_pixels: NDArray
+    fan_velocity: NDArray
+    slow: float
+    fast: float
+
+    def weights(self, track, cands, pts_arr: NDArray, frame_dt: float) -> dict[str, float]:
+        """The factors of a track's score (their product); ``count`` in detections, the rest in (0, 1]."""
+        q, (x0, y0) = self.q, self.origin
+        longest = max(8, int(round(MAX_TRACK_SECONDS / frame_dt)))
+        slow, fast, receding = self.slow, self.fast, math.nan
+        if not slow * frame_dt >= MIN_SLOW_STEP * self.d_med:
+            # a camera looking along the flight (behind the thrower) sees the disc's motion as a
+            # change of size, not of place: its image speed cannot tell the disc from a still
+            # blob, but the disc's apparent area shrinks fast as it flies away
+            slow = fast = math.nan
+            receding = _expected_recession(self.camera, self.release_height)
+        release_px = self.release_px
+        start = cands[track[0][0]][track[0][1], :2] * q + (x0, y0)
+        dist = np.linalg.norm(start - release_px) if np.all(np.isfinite(release_px)) else 0.0
+        path_len = np.linalg.norm(cands[track[-1][0]][track[-1][1], :2] - cands[track[0][0]][track[0][1], :2])
+        velocity = _track_velocity(track, cands, pts_arr) * q
+        speed = float(np.linalg.norm(velocity))
+        direction = (1.0 if math.isnan(slow) else
+                     _direction_plausibility(start, velocity, self.fan_pixels, self.fan_velocity, 2.0 * self.d_med))
+        recession = (_recession_plausibility(track, cands, pts_arr, receding, longest) if receding < 0 else 1.0)
+        # the flight leaves the release point; the hand brings the disc to it (the pull)
+        end = cands[track[-1][0]][track[-1][1], :2] * q + (x0, y0)
+        end_dist = np.linalg.norm(end - release_px) if np.all(np.isfinite(release_px)) else 0.0
+        leaving = 1.0 if end_dist >= dist - 0.5 * self.d_med else APPROACHING_WEIGHT
+        # beyond a flight's time in view, more detections are not more evidence (a long clip
+        # holds long tracks of the run-up or of a jittering still blob)
+        return {"count": float(min(len(track), longest)), "start": 1.0 if dist < self.near else 0.3,
+                "path": 1.0 if path_len > 3 else 0.2, "speed": _speed_plausibility(speed, slow, fast),
+                "direction": direction, "recession": recession, "leaving": leaving}
+
+    def best(self, tracks, cands, pts_arr: NDArray, label=""):
+        """The best-scoring track (the first of equals) and its weights."""
+        frame_dt = float(np.median(np.diff(pts_arr)))
+        weights = [self.weights(t, cands, pts_arr, frame_dt) for t in tracks]
+        scores = [math.prod(w.values()) for w in weights]
+        k = int(np.argmax(scores))
+        if label and log.isEnabledFor(logging.DEBUG):
+            for j in np.argsort(scores, kind="stable")[::-1][:5]:
+                log.debug("%s: track frame positions %d-%d (%d detections): score %.1f", label, tracks[j][0][0],
+                          tracks[j][-1][0], len(tracks[j]), scores[j])
+        return tracks[k], weights[k], scores[k]
+
+
+def _flight_done(track, weights: dict, score: float, tracks, n: int, pts_arr: NDArray, choice: _Choice,
+                 cands, after_first: tuple[int, float]) -> bool:
+    """Whether the search may stop at ``n`` decoded frames with ``track`` as its choice.
+
+    The track must be a convincing flight (every weight but the count at 1: it starts near the
+    release point and leaves it, at a flying disc's image speed and direction, receding where
+    the camera looks along the flight; at least :data:`EARLY_STOP_MIN_TRACK_SECONDS` of
+    detections), must have ended :data:`EARLY_STOP_AFTER_END_SECONDS` before the last decoded
+    frame, the decoded video must reach ``after_first`` (frames, s) past its first detection,
+    and no track still open at the last frame may start near the release point (one that may
+    yet outgrow it as the flight would). An open track starting elsewhere can only outscore a
+    convincing flight with several times its detections (start weight 0.3): the full search
+    would then choose the wrong track, which stopping avoids.
+    """
+    frame_dt = float(np.median(np.diff(pts_arr[:n])))
+    if any(v != 1.0 for name, v in weights.items() if name != "count"):
+        return False
+    if weights["count"] < EARLY_STOP_MIN_TRACK_SECONDS / frame_dt - 1e-9:
+        return False
+    first, last = track[0][0], track[-1][0]
+    if pts_arr[n - 1] - pts_arr[last] < EARLY_STOP_AFTER_END_SECONDS - 1e-9:
+        return False
+    if n - 1 - first < after_first[0] or pts_arr[n - 1] - pts_arr[first] < after_first[1] - 1e-9:
+        return False
+    for other in tracks:
+        if other is track or other[-1][0] < n - 3:
+            continue  # ended (the linking's gap is 2 frames): its score is final, below the choice's
+        if choice.weights(other, cands, pts_arr[:n], frame_dt)["start"] == 1.0:
+            return False  # it may yet outgrow the choice: a flight after a convincing pre-release track
+    return True
+
+
 def search_flight(path, camera, *, release_height: float = 1.5, diameter: float = 0.211,
-                  strict: bool = False, tap=None) -> SearchResult:
+                  strict: bool = False, tap=None, early_stop: bool = True,
+                  decode_after_first: float = 0.0) -> SearchResult:
     """Search pass: find the disc's flight in a near camera's video.
 
     Parameters
@@ -480,14 +692,30 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     release_height, diameter : float, m
     tap : callable, optional
         ``tap(frame, index, pts)`` sees every decoded frame (:func:`trackkit.video.read_frames`),
-        e.g. a :class:`trackkit.video.ReviewFrames` keeping a review copy's pictures: this pass
-        decodes the whole video anyway.
+        e.g. a :class:`trackkit.video.ReviewFrames` keeping a review copy's pictures.
+    early_stop : bool, default True
+        Stop decoding once the flight is found and has left the view (module notes); False
+        decodes the whole video.
+    decode_after_first : float, s
+        With ``early_stop``, video decoded at least this long after the chosen track's first
+        detection (e.g. the stretch a review ``tap`` must keep); the measure pass's
+        :data:`MEASURE_AFTER` frames are always decoded.
 
     Returns
     -------
     SearchResult
-        ``status`` says why no track was found; video problems raise
-        :class:`trackkit.video.VideoError` (naming the file).
+        ``status`` says why no track was found; ``stopped_early`` the last frame decoded when
+        the search stopped early. Video problems raise :class:`trackkit.video.VideoError`
+        (naming the file); a problem after the frame the search stopped at goes unseen.
+
+    Notes
+    -----
+    Every :data:`EARLY_STOP_CHECK_SECONDS` of decoded video the new frames get candidates against
+    the median background of the frames decoded so far and the tracks are linked again
+    (:class:`_Linker`, only from the first track still open). When the best of them passes
+    :func:`_flight_done`, the search is run as it would be on the video cut there (background
+    of the decoded frames, every frame's candidates against it, linking, choice); if its choice
+    passes too, decoding stops and that is the result, else decoding goes on.
     """
     info = probe(path)
     if (info.width, info.height) != tuple(camera.size):
@@ -504,19 +732,72 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     x0, y0, x1, y1 = roi
     # whole blocks of q x q pixels (an exact integer shrink is the fast one)
     x1, y1 = x0 + (x1 - x0) // q * q, y0 + (y1 - y0) // q * q
+    area_max = 2.5 * math.pi / 4 * (float(fan_d.max()) / q) ** 2
+    area_min = max(3.0, 0.02 * math.pi / 4 * (float(fan_d.min()) / q) ** 2)
+    max_step = 2.5 * float(fan_d.max()) / q + 60.0 / q
+    fan_pixels, fan_velocity = _fan_image_motion(camera, release_height)
+    slow, fast = _fan_speed_range(camera, release_height)
+    choice = _Choice(camera, release_height, d_med, q, (x0, y0), 1.2 * float(np.max(fan_d)) * 4,  # ~1 m
+                     camera.project(np.array([[0.0, 0.0, release_height]]))[0], fan_pixels, fan_velocity,
+                     slow, fast)
+
+    def search(images, pts_arr, label=""):
+        """The search on these frames: (cands, tracks, best, weights, score) or None (no track)."""
+        background = _background(images)
+        scaled: dict = {}
+        cands = [_frame_candidates(img, background, area_min, area_max, scaled) for img in images]
+        tracks = _link(cands, max_step=max_step)
+        if not tracks:
+            return None
+        return (cands, tracks) + choice.best(tracks, cands, pts_arr, label)
+
     # one array for the whole stretch (the file's frame count; a longer file grows it)
     stack = np.empty((max(len(all_pts), 8), (y1 - y0) // q, (x1 - x0) // q), np.uint8)
     frames = []
     pts = []
+    period = float(np.median(np.diff(all_pts))) if len(all_pts) > 1 else 1 / 240
+    step = max(8, int(round(EARLY_STOP_CHECK_SECONDS / period)))
+    after_first = (MEASURE_AFTER, float(decode_after_first))
+    linker = _Linker(max_step=max_step)
+    background, background_n, scaled = None, 0, {}  # the checkpoints' provisional background
+    trials = 0  # searches run on the frames decoded so far
+    found = None  # the search's result on the frames decoded when it stopped early
     # only the region is converted (luma straight from the decoded planes, shrunk first)
     reader = read_frames(path, raw=True, strict=False, tap=tap)
     with reader:
         for frame in reader:
-            if len(frames) == len(stack):
+            n = len(frames)
+            if n == len(stack):
                 stack = np.concatenate([stack, np.empty_like(stack)])
-            stack[len(frames)] = frame_array(frame.image, gray=True, roi=(x0, y0, x1, y1), shrink=q)
+            stack[n] = frame_array(frame.image, gray=True, roi=(x0, y0, x1, y1), shrink=q)
             frames.append(frame.index)
             pts.append(frame.pts)
+            n += 1
+            if not early_stop or n % step:
+                continue
+            # checkpoint: provisional candidates of the new frames against the background so far
+            pts_arr = np.asarray(pts, float)
+            if n >= EARLY_STOP_BACKGROUND_GROWTH * background_n:
+                background, background_n, scaled = _background(stack[:n]), n, {}
+            linker.add([_frame_candidates(img, background, area_min, area_max, scaled)
+                        for img in stack[len(linker.cands):n]])
+            tracks = linker.tracks()
+            if not tracks:
+                continue
+            track, weights, score = choice.best(tracks, linker.cands, pts_arr)
+            if trials >= EARLY_STOP_MAX_TRIALS or not _flight_done(track, weights, score, tracks, n, pts_arr, choice,
+                                                                   linker.cands, after_first):
+                continue
+            trials += 1
+            # the search as it would run on the video cut here, and stop if its choice is done too
+            result = search(stack[:n], pts_arr, label=str(path))
+            if result is not None and _flight_done(result[2], result[3], result[4], result[1], n, pts_arr,
+                                                   choice, result[0], after_first):
+                found = result
+                break
+            log.debug("%s: at frame %d the checkpoint's flight (frame positions %d-%d) is not the search's "
+                      "(%s)", path, frames[-1], track[0][0], track[-1][0],
+                      "no track" if result is None else f"{result[2][0][0]}-{result[2][-1][0]}, {result[3]}")
     truncated = str(reader.error) if reader.truncated else ""
     if len(frames) < 8:
         return dataclasses.replace(empty, status=f"only {len(frames)} frames decoded", truncated=truncated)
@@ -525,59 +806,21 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     if q == 1:
         kept = {"origin": (x0, y0), "frames": np.asarray(frames, np.int64), "pts": np.asarray(pts, float),
                 "images": stack}
-    sample = stack[np.linspace(0, len(stack) - 1, min(len(stack), 31)).astype(int)]
-    background = np.median(sample, axis=0).astype(np.float32)
-    area_max = 2.5 * math.pi / 4 * (float(fan_d.max()) / q) ** 2
-    area_min = max(3.0, 0.02 * math.pi / 4 * (float(fan_d.min()) / q) ** 2)
-    scaled: dict = {}
-    cands = [_frame_candidates(img, background, area_min, area_max, scaled) for img in stack]
-    tracks = _link(cands, max_step=2.5 * float(fan_d.max()) / q + 60.0 / q)
-    if not tracks:
+    stopped = None
+    if found is not None:
+        stopped = int(frames[-1])
+        log.debug("%s: flight found, decoding stopped early at frame %d of %d", path, stopped, len(all_pts))
+    else:
+        found = search(stack, np.asarray(pts, float), label=str(path))
+    if found is None:
         return dataclasses.replace(empty, status="disc not found: no moving disc-sized blob in the release region",
-                        truncated=truncated)
-    release_px = camera.project(np.array([[0.0, 0.0, release_height]]))[0]
-    near = 1.2 * float(np.max(fan_d)) * 4  # ~1 m around the release point
-    pts_arr = np.asarray(pts, float)
-    fan_pixels, fan_velocity = _fan_image_motion(camera, release_height)
-    slow, fast = _fan_speed_range(camera, release_height)
-    frame_dt = float(np.median(np.diff(pts_arr)))
-    longest = max(8, int(round(MAX_TRACK_SECONDS / frame_dt)))
-    receding = math.nan
-    if not slow * frame_dt >= MIN_SLOW_STEP * d_med:
-        # a camera looking along the flight (behind the thrower) sees the disc's motion as a
-        # change of size, not of place: its image speed cannot tell the disc from a still blob,
-        # but the disc's apparent area shrinks fast as it flies away
-        slow = fast = math.nan
-        receding = _expected_recession(camera, release_height)
-
-    def score(track):
-        start = cands[track[0][0]][track[0][1], :2] * q + (x0, y0)
-        dist = np.linalg.norm(start - release_px) if np.all(np.isfinite(release_px)) else 0.0
-        path_len = np.linalg.norm(cands[track[-1][0]][track[-1][1], :2] - cands[track[0][0]][track[0][1], :2])
-        velocity = _track_velocity(track, cands, pts_arr) * q
-        speed = float(np.linalg.norm(velocity))
-        direction = (1.0 if math.isnan(slow) else
-                     _direction_plausibility(start, velocity, fan_pixels, fan_velocity, 2.0 * d_med))
-        recession = (_recession_plausibility(track, cands, pts_arr, receding, longest) if receding < 0 else 1.0)
-        # the flight leaves the release point; the hand brings the disc to it (the pull)
-        end = cands[track[-1][0]][track[-1][1], :2] * q + (x0, y0)
-        end_dist = np.linalg.norm(end - release_px) if np.all(np.isfinite(release_px)) else 0.0
-        leaving = 1.0 if end_dist >= dist - 0.5 * d_med else APPROACHING_WEIGHT
-        # beyond a flight's time in view, more detections are not more evidence (a long clip
-        # holds long tracks of the run-up or of a jittering still blob)
-        count = min(len(track), longest)
-        return (count * (1.0 if dist < near else 0.3) * (1.0 if path_len > 3 else 0.2)
-                * _speed_plausibility(speed, slow, fast) * direction * recession * leaving)
-
-    best = max(tracks, key=score)
-    if log.isEnabledFor(logging.DEBUG):
-        for track in sorted(tracks, key=score, reverse=True)[:5]:
-            log.debug("%s: track frames %d-%d (%d detections): score %.1f", path, frames[track[0][0]],
-                      frames[track[-1][0]], len(track), score(track))
+                                   truncated=truncated)
+    cands, _, best, _, _ = found
     idx = np.array([a for a, _ in best])
     cen = np.array([cands[a][b, :2] for a, b in best]) * q + (x0, y0) + (q - 1) / 2.0
     area = np.array([cands[a][b, 2] for a, b in best]) * q * q
-    return SearchResult(np.asarray(frames)[idx], np.asarray(pts)[idx], cen, area, "ok", all_pts, truncated, kept)
+    return SearchResult(np.asarray(frames)[idx], np.asarray(pts)[idx], cen, area, "ok", all_pts, truncated, kept,
+                        stopped)
 
 
 # ------------------------------------------------------------------------------ measure pass
@@ -596,6 +839,8 @@ def _predict(search: SearchResult, pts: NDArray) -> NDArray:
     return out
 
 
+#: Frames the measure pass takes before and after the search track's first detection.
+MEASURE_BEFORE, MEASURE_AFTER = 12, 44
 #: Apparent disc diameter the measure pass works at, px: the working scale is 1/k, the
 #: smallest integer k that brings the disc to this size or below (integer factors keep the
 #: working pixel grid of every crop aligned with that of the whole region).
@@ -616,7 +861,7 @@ def _local_window(centre, half: int, size: tuple[int, int]) -> tuple[int, int, i
     return u0, v0, u1, v1
 
 
-def measure_disc(path, camera, search: SearchResult, *, before: int = 12, after: int = 44,
+def measure_disc(path, camera, search: SearchResult, *, before: int = MEASURE_BEFORE, after: int = MEASURE_AFTER,
                  diameter: float = 0.211) -> DiscObservations:
     """Measure pass: colour moments of the disc in the frames around its release.
 
