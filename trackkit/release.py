@@ -272,7 +272,9 @@ def _camera_pass(role: str, video: Path, camera, release_height: float, diameter
     if not video.exists():
         return None, f"no video ({video} does not exist)"
     try:
-        search = search_flight(video, camera, release_height=release_height, diameter=diameter, tap=review)
+        # a search that stops early has still decoded the stretch a review copy keeps
+        search = search_flight(video, camera, release_height=release_height, diameter=diameter, tap=review,
+                               decode_after_first=0.0 if review is None else REVIEW_KEEP[1])
         if review is not None:
             if search.status == "ok" and len(search.pts):
                 first = float(search.pts[0])

@@ -656,10 +656,13 @@ def _flight_done(track, weights: dict, score: float, tracks, n: int, pts_arr: ND
     the camera looks along the flight; at least :data:`EARLY_STOP_MIN_TRACK_SECONDS` of
     detections), must have ended :data:`EARLY_STOP_AFTER_END_SECONDS` before the last decoded
     frame, the decoded video must reach ``after_first`` (frames, s) past its first detection,
-    and no track still open at the last frame may start near the release point (one that may
-    yet outgrow it as the flight would). An open track starting elsewhere can only outscore a
-    convincing flight with several times its detections (start weight 0.3): the full search
-    would then choose the wrong track, which stopping avoids.
+    and no track still open at the last frame may look like a flight so far (start near the
+    release point, a flying disc's image speed and direction, receding where that is judged):
+    it may be the flight after a convincing pre-release track, and outgrow it. A still or
+    jittering blob near the release point (the thrower, clutter linked across still blobs) moves
+    too slowly or too fast, or does not recede, and does not hold the search up; an open track
+    starting elsewhere could only outscore a convincing flight with several times its
+    detections (start weight 0.3), when the full search would choose the wrong track.
     """
     frame_dt = float(np.median(np.diff(pts_arr[:n])))
     if any(v != 1.0 for name, v in weights.items() if name != "count"):
@@ -674,7 +677,8 @@ def _flight_done(track, weights: dict, score: float, tracks, n: int, pts_arr: ND
     for other in tracks:
         if other is track or other[-1][0] < n - 3:
             continue  # ended (the linking's gap is 2 frames): its score is final, below the choice's
-        if choice.weights(other, cands, pts_arr[:n], frame_dt)["start"] == 1.0:
+        w = choice.weights(other, cands, pts_arr[:n], frame_dt)
+        if all(w[name] == 1.0 for name in ("start", "speed", "direction", "recession")):
             return False  # it may yet outgrow the choice: a flight after a convincing pre-release track
     return True
 

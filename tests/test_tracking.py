@@ -1,0 +1,148 @@
+"""trackkit.estimators.tracking: the search pass's early stop, its resumable linking and its median.
+
+The early-stop tests run on re-encodings of the committed sample session's throw 02 side video
+(960x540, 240 fps; the disc flies through frames ~134-193 of 250): with a still tail of 1.5 s
+(its last frame repeated), and cut 5 frames after the flight's last search detection.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from calibration.files import load_cameras
+from trackkit.estimators.tracking import (EARLY_STOP_AFTER_END_SECONDS, MEASURE_AFTER, _background, _link,
+                                          _Linker, search_flight)
+from trackkit.video import VideoWriter, read_frames
+
+SESSION = Path(__file__).resolve().parents[1] / "sample_videos" / "session01"
+SIDE = SESSION / "throws" / "02" / "side.mp4"
+FPS = 240
+TAIL = 360  # frames of still scene appended (1.5 s)
+
+
+@pytest.fixture(scope="module")
+def clips(tmp_path_factory):
+    if not SIDE.is_file():
+        pytest.skip("sample session not present")
+    root = tmp_path_factory.mktemp("tracking")
+    camera = load_cameras(SESSION / "truth" / "cameras.toml")["side"]
+    images = [f.image for f in read_frames(SIDE)]
+    tail = root / "tail.mp4"
+    with VideoWriter(tail, FPS, crf=10) as writer:
+        for image in images + [images[-1]] * TAIL:
+            writer.write(image)
+    # the whole search on the original video: where the flight is (on the clip with the tail the
+    # whole search's median background is mostly the still last frame, and it chooses a track
+    # of the run-up at frame 36)
+    whole = search_flight(SIDE, camera, early_stop=False)
+    assert whole.status == "ok" and whole.stopped_early is None
+    cut = root / "cut.mp4"
+    with VideoWriter(cut, FPS, crf=10) as writer:
+        for image in images[:int(whole.frames[-1]) + 6]:
+            writer.write(image)
+    return {"camera": camera, "tail": tail, "cut": cut, "whole": whole, "frames": len(images) + TAIL}
+
+
+class _Count:
+    """A tap counting the frames it sees."""
+
+    def __init__(self):
+        self.indices = []
+
+    def __call__(self, frame, index, pts):
+        self.indices.append(index)
+
+
+def test_the_search_stops_once_the_flight_has_left_the_view_and_says_where(clips):
+    whole, camera = clips["whole"], clips["camera"]
+    tap = _Count()
+    early = search_flight(clips["tail"], camera, tap=tap)
+    assert early.status == "ok"
+    stop = early.stopped_early
+    assert stop is not None
+    # after the flight's last detection by the rule's margin and the measure pass's frames after
+    # its first, and by less than a second (the checkpoints come every 0.1 s)
+    assert stop - early.frames[-1] >= EARLY_STOP_AFTER_END_SECONDS * FPS
+    assert stop - early.frames[0] >= MEASURE_AFTER
+    assert stop < early.frames[-1] + FPS
+    assert stop < clips["frames"] - TAIL // 2, (stop, clips["frames"])
+    # only the frames up to the stop were decoded (the tap saw them, the stack holds them)
+    assert tap.indices == list(range(stop + 1))
+    assert early.stack["frames"][-1] == stop and len(early.stack["images"]) == stop + 1
+    assert len(early.all_pts) == clips["frames"]  # the measure pass still knows every frame's time
+    # the same flight as the search of the original video
+    # (the re-encoded clip and a background of other frames move the centres by up to ~1 px and
+    # find a few more detections; another blob would be a disc, ~14 px, or more away)
+    assert early.frames[0] == whole.frames[0]
+    common, i, j = np.intersect1d(whole.frames, early.frames, return_indices=True)
+    assert len(common) >= 0.9 * len(whole.frames) and early.frames[-1] >= whole.frames[-1]
+    offset = np.linalg.norm(whole.centre[i] - early.centre[j], axis=1)
+    assert np.median(offset) < 0.5 and offset.max() < 1.5, offset
+
+
+def test_the_search_decodes_everything_without_the_early_stop(clips):
+    tap = _Count()
+    full = search_flight(clips["tail"], clips["camera"], early_stop=False, tap=tap)
+    assert full.stopped_early is None
+    assert tap.indices == list(range(clips["frames"]))
+    assert len(full.stack["images"]) == clips["frames"]
+
+
+def test_the_search_waits_for_the_stretch_asked_after_the_first_detection(clips):
+    early = search_flight(clips["tail"], clips["camera"], decode_after_first=0.5)
+    assert early.stopped_early is not None
+    assert early.frames[0] == clips["whole"].frames[0]
+    assert early.stopped_early - early.frames[0] >= 0.5 * FPS - 1
+
+
+def test_a_flight_at_the_end_of_the_clip_is_found_and_the_clip_decoded_to_its_end(clips):
+    camera = clips["camera"]
+    end = search_flight(clips["cut"], camera)
+    full = search_flight(clips["cut"], camera, early_stop=False)
+    # too little video after the flight to call it gone: decoded to the end, the same result
+    assert end.status == "ok" and end.stopped_early is None
+    np.testing.assert_array_equal(end.frames, full.frames)
+    # the flight (the cut clip's own background, of its 199 frames, first finds it a frame later)
+    whole = clips["whole"]
+    assert abs(int(end.frames[0]) - int(whole.frames[0])) <= 1
+    assert len(np.intersect1d(end.frames, whole.frames)) >= 0.8 * len(whole.frames)
+    np.testing.assert_array_equal(end.centre, full.centre)
+
+
+def _moving_blobs(rng, n_frames: int) -> list[np.ndarray]:
+    """Candidates of a few blobs moving at constant velocity (some frames missed) and clutter."""
+    blobs = [(rng.uniform(0, 200, 2), rng.uniform(-6, 6, 2), int(rng.integers(0, n_frames - 10)),
+              int(rng.integers(8, 60)), rng.uniform(20, 80)) for _ in range(12)]
+    cands = []
+    for k in range(n_frames):
+        rows = [(p + v * (k - t0), a) for p, v, t0, life, a in blobs if t0 <= k < t0 + life and rng.random() > 0.1]
+        rows += [(rng.uniform(0, 200, 2), rng.uniform(5, 50)) for _ in range(int(rng.integers(0, 4)))]
+        cands.append(np.array([[x, y, a] for (x, y), a in rows]).reshape(-1, 3))
+    return cands
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_resumable_linking_gives_the_tracks_of_linking_everything_at_once(seed):
+    rng = np.random.default_rng(seed)
+    cands = _moving_blobs(rng, 150)
+    expected = _link(cands, max_step=40.0)
+    assert len(expected) >= 5  # blobs were linked (the comparison means something)
+    linker = _Linker(max_step=40.0)
+    cuts = np.sort(rng.choice(np.arange(1, 150), 9, replace=False))
+    for a, b in zip(np.r_[0, cuts], np.r_[cuts, 150]):
+        linker.add(cands[a:b])
+        # at every checkpoint: what linking the frames so far at once gives
+        assert linker.tracks() == _link(cands[:b], max_step=40.0)
+    assert linker.tracks() == expected
+
+
+@pytest.mark.parametrize("count", [31, 45, 200, 12])
+def test_the_background_is_the_median_of_the_sampled_frames(count):
+    rng = np.random.default_rng(count)
+    stack = rng.integers(0, 256, (count, 70, 90), dtype=np.uint8)
+    stack[:, :10] = 7  # ties
+    sample = stack[np.linspace(0, count - 1, min(count, 31)).astype(int)]
+    np.testing.assert_array_equal(_background(stack), np.median(sample, axis=0).astype(np.float32))
