@@ -59,7 +59,7 @@ class _Count:
 def test_the_search_stops_once_the_flight_has_left_the_view_and_says_where(clips):
     whole, camera = clips["whole"], clips["camera"]
     tap = _Count()
-    early = search_flight(clips["tail"], camera, tap=tap)
+    early = search_flight(clips["tail"], camera, tap=tap, early_stop=True)
     assert early.status == "ok"
     stop = early.stopped_early
     assert stop is not None
@@ -91,8 +91,18 @@ def test_the_search_decodes_everything_without_the_early_stop(clips):
     assert len(full.stack["images"]) == clips["frames"]
 
 
+def test_by_default_the_early_stop_is_checked_only_where_decoding_dominates(clips):
+    # 960x540 frames, a 581x416 region searched at full resolution: the checkpoints would cost
+    # about what they save, so the default decodes everything (and chooses as it always did)
+    tap = _Count()
+    default = search_flight(SIDE, clips["camera"], tap=tap)
+    assert default.stopped_early is None and len(tap.indices) == len(default.all_pts)
+    np.testing.assert_array_equal(default.frames, clips["whole"].frames)
+    np.testing.assert_array_equal(default.centre, clips["whole"].centre)
+
+
 def test_the_search_waits_for_the_stretch_asked_after_the_first_detection(clips):
-    early = search_flight(clips["tail"], clips["camera"], decode_after_first=0.5)
+    early = search_flight(clips["tail"], clips["camera"], decode_after_first=0.5, early_stop=True)
     assert early.stopped_early is not None
     assert early.frames[0] == clips["whole"].frames[0]
     assert early.stopped_early - early.frames[0] >= 0.5 * FPS - 1
@@ -100,7 +110,7 @@ def test_the_search_waits_for_the_stretch_asked_after_the_first_detection(clips)
 
 def test_a_flight_at_the_end_of_the_clip_is_found_and_the_clip_decoded_to_its_end(clips):
     camera = clips["camera"]
-    end = search_flight(clips["cut"], camera)
+    end = search_flight(clips["cut"], camera, early_stop=True)
     full = search_flight(clips["cut"], camera, early_stop=False)
     # too little video after the flight to call it gone: decoded to the end, the same result
     assert end.status == "ok" and end.stopped_early is None

@@ -517,6 +517,14 @@ _KERNEL3 = np.ones((3, 3), np.uint8)
 #: camera's view in well under a second, so checking 4 times a second stops within a quarter of
 #: a second of the earliest moment the flight could be called found.
 EARLY_STOP_CHECK_SECONDS = 0.1
+#: Fewest pixels of a frame per pixel of the searched region (after the shrink q) for the early
+#: stop to be checked by default. The checkpoints search every decoded frame once more (their
+#: provisional candidates), about 5 ns per region pixel against about 1.2 ns per frame pixel to
+#: decode (full_201/01 side, 2704x1520, region 728x512 at q = 2): they pay where the decode
+#: costs several times the search. The 2704x1520 cameras have ratios 11-37; the 960x540 sample
+#: preset's 1.4-4.8, where the clips of ~1 s end soon after the flight and the checkpoints made
+#: the benchmark's measure pass 55 % slower (2.05 -> 3.16 s per throw).
+EARLY_STOP_MIN_PIXEL_RATIO = 8.0
 #: Most times the search runs on the frames decoded so far, at checkpoints whose provisional
 #: choice passes: each costs what the search costs on them, so a camera whose provisional and
 #: final choices disagree goes on decoding to the end after that many.
@@ -684,7 +692,7 @@ def _flight_done(track, weights: dict, score: float, tracks, n: int, pts_arr: ND
 
 
 def search_flight(path, camera, *, release_height: float = 1.5, diameter: float = 0.211,
-                  strict: bool = False, tap=None, early_stop: bool = True,
+                  strict: bool = False, tap=None, early_stop: bool | None = None,
                   decode_after_first: float = 0.0) -> SearchResult:
     """Search pass: find the disc's flight in a near camera's video.
 
@@ -697,9 +705,11 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     tap : callable, optional
         ``tap(frame, index, pts)`` sees every decoded frame (:func:`trackkit.video.read_frames`),
         e.g. a :class:`trackkit.video.ReviewFrames` keeping a review copy's pictures.
-    early_stop : bool, default True
-        Stop decoding once the flight is found and has left the view (module notes); False
-        decodes the whole video.
+    early_stop : bool, optional
+        Stop decoding once the flight is found and has left the view (Notes): True checks for
+        it, False decodes the whole video; by default it is checked where it pays, when the
+        frame has at least :data:`EARLY_STOP_MIN_PIXEL_RATIO` times the pixels of the searched
+        region.
     decode_after_first : float, s
         With ``early_stop``, video decoded at least this long after the chosen track's first
         detection (e.g. the stretch a review ``tap`` must keep); the measure pass's
@@ -759,6 +769,8 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
     stack = np.empty((max(len(all_pts), 8), (y1 - y0) // q, (x1 - x0) // q), np.uint8)
     frames = []
     pts = []
+    if early_stop is None:
+        early_stop = info.width * info.height >= EARLY_STOP_MIN_PIXEL_RATIO * stack[0].size
     period = float(np.median(np.diff(all_pts))) if len(all_pts) > 1 else 1 / 240
     step = max(8, int(round(EARLY_STOP_CHECK_SECONDS / period)))
     after_first = (MEASURE_AFTER, float(decode_after_first))
