@@ -2,11 +2,13 @@
 
 Two passes over the video, both through :mod:`trackkit.video` (real timestamps):
 
-1. **Search** (every frame decoded, luma only, a region of interest at reduced resolution): the
-   region is where a disc released near the field origin can fly in the first 0.2 s
-   (calibrated camera + a fan of plausible releases); a temporal-median background, frame-wise
-   foreground blobs of a disc's size, and greedy constant-velocity linking give the flight
-   track: the longest fast track that starts near the predicted release pixel.
+1. **Search** (every frame decoded from the start, luma only, a region of interest at reduced
+   resolution): the region is where a disc released near the field origin can fly in the first
+   0.2 s (calibrated camera + a fan of plausible releases); a temporal-median background,
+   frame-wise foreground blobs of a disc's size, and greedy constant-velocity linking give the
+   flight track: the longest fast track that starts near the predicted release pixel. On large
+   frames decoding stops once that track is a convincing flight that has left the view
+   (checkpoints, :func:`search_flight`); the rest of the video is not decoded.
 2. **Measure** (colour, only the frames around the release, only the rectangle the disc crosses,
    at a working scale that keeps the disc around 50 px): median background of that stack, the
    disc's chromaticity learned from the clean search detections, a mask of disc-coloured
@@ -617,7 +619,7 @@ class _Choice:
         q, (x0, y0) = self.q, self.origin
         longest = max(8, int(round(MAX_TRACK_SECONDS / frame_dt)))
         slow, fast, receding = self.slow, self.fast, math.nan
-        if not slow * frame_dt >= MIN_SLOW_STEP * self.d_med:
+        if self.along_flight(frame_dt):
             # a camera looking along the flight (behind the thrower) sees the disc's motion as a
             # change of size, not of place: its image speed cannot tell the disc from a still
             # blob, but the disc's apparent area shrinks fast as it flies away
@@ -642,6 +644,10 @@ class _Choice:
                 "path": 1.0 if path_len > 3 else 0.2, "speed": _speed_plausibility(speed, slow, fast),
                 "direction": direction, "recession": recession, "leaving": leaving}
 
+    def along_flight(self, frame_dt: float) -> bool:
+        """Whether the camera looks along the flight: the fan's slow image step is too small to judge speed."""
+        return not self.slow * frame_dt >= MIN_SLOW_STEP * self.d_med
+
     def best(self, tracks, cands, pts_arr: NDArray, label=""):
         """The best-scoring track (the first of equals) and its weights."""
         frame_dt = float(np.median(np.diff(pts_arr)))
@@ -662,7 +668,10 @@ def _flight_done(track, weights: dict, score: float, tracks, n: int, pts_arr: ND
     The track must be a convincing flight (every weight but the count at 1: it starts near the
     release point and leaves it, at a flying disc's image speed and direction, receding where
     the camera looks along the flight; at least :data:`EARLY_STOP_MIN_TRACK_SECONDS` of
-    detections), must have ended :data:`EARLY_STOP_AFTER_END_SECONDS` before the last decoded
+    detections, and where the camera looks along the flight the longest count,
+    :data:`MAX_TRACK_SECONDS`: with the checks forced on the 960x540 benchmark and training
+    clips, 10 of 57 back cameras stopped on a track before the release, 9 of them where the
+    full search chose one after it), must have ended :data:`EARLY_STOP_AFTER_END_SECONDS` before the last decoded
     frame, the decoded video must reach ``after_first`` (frames, s) past its first detection,
     and no track still open at the last frame may look like a flight so far (start near the
     release point, a flying disc's image speed and direction, receding where that is judged):
@@ -676,6 +685,11 @@ def _flight_done(track, weights: dict, score: float, tracks, n: int, pts_arr: ND
     if any(v != 1.0 for name, v in weights.items() if name != "count"):
         return False
     if weights["count"] < EARLY_STOP_MIN_TRACK_SECONDS / frame_dt - 1e-9:
+        return False
+    longest = max(8, int(round(MAX_TRACK_SECONDS / frame_dt)))
+    if choice.along_flight(frame_dt) and weights["count"] < longest:
+        # neither speed nor direction is judged there, and the run-up carries the disc away from
+        # the camera too: only a track with the longest count cannot be outscored by the flight
         return False
     first, last = track[0][0], track[-1][0]
     if pts_arr[n - 1] - pts_arr[last] < EARLY_STOP_AFTER_END_SECONDS - 1e-9:
