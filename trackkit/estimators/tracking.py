@@ -527,6 +527,11 @@ EARLY_STOP_CHECK_SECONDS = 0.1
 #: preset's 1.4-4.8, where the clips of ~1 s end soon after the flight and the checkpoints made
 #: the benchmark's measure pass 55 % slower (2.05 -> 3.16 s per throw).
 EARLY_STOP_MIN_PIXEL_RATIO = 8.0
+#: Least video before the track's first detection for an early stop, s. Recordings start well
+#: before the throw; a track in the clip's first frames has few frames before it in the
+#: background, and with the checks forced on the 960x540 clips a side camera stopped on one (the
+#: disc in the hand, frames 8-30 of train_508/02, the release at 141): the full search judges it.
+EARLY_STOP_MIN_LEAD_SECONDS = 0.25
 #: Most times the search runs on the frames decoded so far, at checkpoints whose provisional
 #: choice passes: each costs what the search costs on them, so a camera whose provisional and
 #: final choices disagree goes on decoding to the end after that many.
@@ -668,7 +673,8 @@ def _flight_done(track, weights: dict, score: float, tracks, n: int, pts_arr: ND
     The track must be a convincing flight (every weight but the count at 1: it starts near the
     release point and leaves it, at a flying disc's image speed and direction, receding where
     the camera looks along the flight; at least :data:`EARLY_STOP_MIN_TRACK_SECONDS` of
-    detections, and where the camera looks along the flight the longest count,
+    detections, starting at least :data:`EARLY_STOP_MIN_LEAD_SECONDS` into the video, and
+    where the camera looks along the flight the longest count,
     :data:`MAX_TRACK_SECONDS`: with the checks forced on the 960x540 benchmark and training
     clips, 10 of 57 back cameras stopped on a track before the release, 9 of them where the
     full search chose one after it), must have ended :data:`EARLY_STOP_AFTER_END_SECONDS` before the last decoded
@@ -692,6 +698,8 @@ def _flight_done(track, weights: dict, score: float, tracks, n: int, pts_arr: ND
         # the camera too: only a track with the longest count cannot be outscored by the flight
         return False
     first, last = track[0][0], track[-1][0]
+    if pts_arr[first] - pts_arr[0] < EARLY_STOP_MIN_LEAD_SECONDS - 1e-9:
+        return False
     if pts_arr[n - 1] - pts_arr[last] < EARLY_STOP_AFTER_END_SECONDS - 1e-9:
         return False
     if n - 1 - first < after_first[0] or pts_arr[n - 1] - pts_arr[first] < after_first[1] - 1e-9:
