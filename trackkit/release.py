@@ -75,16 +75,17 @@ FIT_WINDOW = 0.15
 #: held-out session's throws their uncertainties; (3) the floor is widened in quadrature and the
 #: factor multiplied (k >= 1) by the cheapest amounts that cover >= 95 % of the held-out throws
 #: in each footage size, and the fit on all sessions widened alike (``_held_out_widening``).
-#: Held out of session the unwidened fit covered only speed 0.81, roll 0.91, yaw 0.94, spin 0.93
-#: of the sample-size throws and pitch, nose, yaw 0.8 of the 5 real-size ones (training coverage
-#: 0.92-0.95): hence k = speed 1.174, pitch 1.382, spin 1.268; nose, roll, yaw widen the floor
-#: (k 1.007-1.026). See docs/estimators.md ("Coverage held out of session").
+#: Held out of session the unwidened fit covered only speed 0.81, pitch 0.88, roll 0.91, yaw
+#: 0.94, spin 0.93 of the sample-size throws and pitch, nose, yaw 0.8 of the 5 real-size ones
+#: (this run, with the search pass's early stop: pipeline revision 15): hence k = speed 1.196,
+#: spin 1.268; pitch, nose, roll, yaw widen the floor (k 1.001-1.011). See docs/estimators.md
+#: ("Coverage held out of session").
 COVERAGE_FACTORS = {
-    "speed_mps": 2.511,
-    "pitch_deg": 4.384,
-    "nose_deg": 1.685,
-    "roll_deg": 2.716,
-    "yaw_deg": 1.699,
+    "speed_mps": 2.54,
+    "pitch_deg": 2.408,
+    "nose_deg": 1.647,
+    "roll_deg": 2.673,
+    "yaw_deg": 1.647,
     "spin_radps": 3.92,
     "spin_frames_per_rev": 3.895,
 }
@@ -92,12 +93,13 @@ COVERAGE_FACTORS = {
 #: factor: the error the fits' covariances do not carry (on the training throws the
 #: multi-camera speed sigmas are 0.04-0.12 m/s against errors up to 0.38 m/s; nose carries the
 #: ground camera's silhouette bias), and the part of it a session shares. Calibrated with the
-#: factor by the rule above: the all-session fit (speed 0.061 m/s, nose 1.156 deg, roll 0.505 deg
-#: (the training sessions' RMS offset, its lower bound), yaw 0.057 deg) widened in quadrature by
-#: the held-out sessions' need (nose 0.748, roll 0.226, yaw 0.032 deg; speed none: its factor
-#: widening was cheaper). None where no fit asks for one (pitch) and none for the spin (its
-#: floor would be relative).
-MODEL_ERROR_FLOORS = {"speed_mps": 0.0612, "nose_deg": 1.377, "roll_deg": 0.5531, "yaw_deg": 0.0653}
+#: factor by the rule above: the all-session fit (speed 0.062 m/s, pitch 0.048 deg, nose 0.977
+#: deg, roll 0.506 deg (the training sessions' RMS offset, its lower bound), yaw 0.060 deg)
+#: widened in quadrature by the held-out sessions' need (pitch 0.048, nose 0.707, roll 0.283, yaw
+#: 0.038 deg; speed none: its factor widening was cheaper). None for the spin (its floor would
+#: be relative).
+MODEL_ERROR_FLOORS = {"speed_mps": 0.0621, "pitch_deg": 0.0681, "nose_deg": 1.2063, "roll_deg": 0.5799,
+                      "yaw_deg": 0.0709}
 
 
 @dataclass(frozen=True)
