@@ -156,3 +156,19 @@ def test_the_background_is_the_median_of_the_sampled_frames(count):
     stack[:, :10] = 7  # ties
     sample = stack[np.linspace(0, count - 1, min(count, 31)).astype(int)]
     np.testing.assert_array_equal(_background(stack), np.median(sample, axis=0).astype(np.float32))
+
+
+def test_a_camera_pass_says_how_much_of_its_video_it_decoded(clips, monkeypatch):
+    import functools
+
+    import trackkit.release as release
+
+    camera, tail = clips["camera"], clips["tail"]
+    obs, status, decoded = release._camera_pass("side", SIDE, camera, 1.5, 0.211)
+    assert status == "ok" and decoded == ""  # 960x540: the default does not check the early stop
+    monkeypatch.setattr(release, "search_flight", functools.partial(search_flight, early_stop=True))
+    obs, status, decoded = release._camera_pass("side", tail, camera, 1.5, 0.211)
+    stopped = search_flight(tail, camera, early_stop=True).stopped_early
+    assert stopped is not None and stopped < clips["frames"] - 1
+    assert status == "ok" and obs is not None
+    assert decoded.startswith(f"frames 0-{stopped} of {clips['frames']} ") and "found and gone" in decoded

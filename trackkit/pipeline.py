@@ -1159,6 +1159,11 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
     message = "; ".join(m for m in (release_row[MESSAGE], comparison[MESSAGE]) if m)
     provenance = {name: p.provenance for name, p in params.items() if p.provenance}
     provenance["measured_path"] = source or drone_reason
+    # a near camera whose search stopped decoding early: its footage after that was never read
+    stopped = {role: track.decoded for role, track in (getattr(measurement, "cameras", None) or {}).items()
+               if getattr(track, "decoded", "")}
+    if stopped:
+        provenance["near_decoding"] = "; ".join(f"{role}: {text}" for role, text in stopped.items())
 
     landing = mc.landing[mc.landed] if mc is not None else None
     area = None

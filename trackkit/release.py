@@ -155,6 +155,9 @@ class CameraTrack:
         Frame index nearest to the release, -1 if unknown.
     status : str
         ``"ok"`` or the reason this camera gave nothing.
+    decoded : str
+        How much of the video the search pass decoded: ``""`` for all of it, else where it
+        stopped once the flight was found and gone (``SearchResult.stopped_early``).
     overlays : dict
         Pixel geometry for review (``trackkit.review.CameraReview`` fields): ``"velocity_line"``
         (2, 2) px (5 cm of the fitted velocity from the release point), ``"roll_line"`` (2, 2) px
@@ -175,6 +178,7 @@ class CameraTrack:
     release_frame: int = -1
     status: str = "ok"
     overlays: dict = field(default_factory=dict, repr=False)
+    decoded: str = ""
 
 
 @dataclass(frozen=True)
@@ -274,16 +278,20 @@ REVIEW_KEEP = (-0.5, 0.35)
 
 
 def _camera_pass(role: str, video: Path, camera, release_height: float, diameter: float, review=None):
-    """Search and measure one camera; returns (observations or None, status).
+    """Search and measure one camera; returns (observations or None, status, decoded).
+
+    ``decoded`` says where the search pass stopped decoding when it stopped early (the flight
+    found and gone), "" when it decoded the whole video or did not run.
 
     ``review`` (a :class:`trackkit.video.ReviewFrames` or None) is teed the search pass's
     frames and trimmed to :data:`REVIEW_KEEP` around the track; without a track, to the video's
     first ``REVIEW_KEEP[1] - REVIEW_KEEP[0]`` s; emptied when the video cannot be read.
     """
     if camera is None:
-        return None, f"no calibration for camera {role!r} (video {video})"
+        return None, f"no calibration for camera {role!r} (video {video})", ""
     if not video.exists():
-        return None, f"no video ({video} does not exist)"
+        return None, f"no video ({video} does not exist)", ""
+    decoded = ""
     try:
         # a search that stops early has still decoded the stretch a review copy keeps
         search = search_flight(video, camera, release_height=release_height, diameter=diameter, tap=review,
@@ -294,18 +302,21 @@ def _camera_pass(role: str, video: Path, camera, release_height: float, diameter
                 review.keep(first + REVIEW_KEEP[0], first + REVIEW_KEEP[1])
             else:  # no release to centre on: a review copy then shows the video from its start
                 review.keep(0.0, REVIEW_KEEP[1] - REVIEW_KEEP[0])
+        if search.stopped_early is not None:
+            decoded = (f"frames 0-{search.stopped_early} of {len(search.all_pts)} (the search stopped once the "
+                       "flight was found and gone)")
         if search.status != "ok":
-            return None, f"{search.status} ({video})"
+            return None, f"{search.status} ({video})", decoded
         obs = measure_disc(video, camera, search, diameter=diameter)
     except VideoError as exc:
         if review is not None:
             review.keep(math.nan, math.nan)  # a part of a bad video is no review copy
-        return None, str(exc)
+        return None, str(exc), decoded
     if obs.status != "ok":
-        return None, f"{obs.status} ({video})"
+        return None, f"{obs.status} ({video})", decoded
     if search.truncated:
         log.warning("%s", search.truncated)
-    return obs, "ok"
+    return obs, "ok", decoded
 
 
 #: Physically plausible ranges of a release (CSV units). A fit outside them comes from a wrong
@@ -748,12 +759,13 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
     videos = dict(videos or {})
     observations: dict[str, DiscObservations] = {}
     statuses: dict[str, str] = {}
+    decoded: dict[str, str] = {}
     paths: dict[str, Path] = {}
     for role in NEAR_ROLES:
         video = Path(videos.get(role, throw_dir / f"{role}.mp4"))
         paths[role] = video
-        obs, status = _camera_pass(role, video, cameras.get(role), release_height, diameter,
-                                   review=(review or {}).get(role))
+        obs, status, decoded[role] = _camera_pass(role, video, cameras.get(role), release_height, diameter,
+                                                  review=(review or {}).get(role))
         statuses[role] = status
         if obs is not None:
             observations[role] = obs
@@ -909,7 +921,7 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
         obs = observations.get(role)
         video = str(paths[role]) if paths[role].exists() else ""
         if obs is None:
-            tracks_out[role] = CameraTrack(role, video, status=statuses[role])
+            tracks_out[role] = CameraTrack(role, video, status=statuses[role], decoded=decoded[role])
             continue
         from trackkit.estimators.geometry import moments_to_ellipse
         axes, ang = moments_to_ellipse(np.nan_to_num(obs.covariance))
@@ -949,7 +961,7 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
         clean = np.zeros(obs.found.size, bool)
         clean[windows.get(role, np.zeros(0, int))] = True
         tracks_out[role] = CameraTrack(role, video, obs.frames, obs.pts, obs.centre, axes, ang, clean, tau, frame,
-                                       statuses[role], overlays)
+                                       statuses[role], overlays, decoded[role])
     height = float(release_position[2]) if np.all(np.isfinite(release_position)) else math.nan
     params = {name: params[name] for name in RELEASE_PARAMETERS}
     return ReleaseMeasurement(throw, params, tracks_out, release_position, spin_direction, height)
