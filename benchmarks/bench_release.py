@@ -70,7 +70,7 @@ def _decode_seconds(throw_dir: Path) -> float:
 def _fitted_sigma(name: str, uncertainty: float) -> float:
     """The fit's own 1-sigma (CSV units): `uncertainty` without the factor and floor it was reported with.
 
-    ``unc = factor * hypot(sigma, floor)`` (:func:`trackkit.release._measured`), inverted with the
+    ``unc = factor * hypot(sigma, floor)`` (:func:`trackkit.release.reported_uncertainty`), inverted with the
     constants in effect when the throw was measured, so that a cached measurement can be reported
     again with other constants (:func:`_reported`).
     """
@@ -84,12 +84,12 @@ def _reported(row: dict) -> dict:
 
     The errors do not depend on :data:`~trackkit.release.COVERAGE_FACTORS` and
     :data:`~trackkit.release.MODEL_ERROR_FLOORS`, only the reported uncertainties do; this is what
-    :func:`trackkit.release._measured` would report now. Spin in % of the true rate, as the errors.
+    :func:`trackkit.release.reported_uncertainty` gives now. Spin in % of the true rate, as the errors.
     """
-    from trackkit.release import COVERAGE_FACTORS, MODEL_ERROR_FLOORS
+    from trackkit.release import reported_uncertainty
     out = dict(row)
     for name in RELEASE_PARAMETERS:
-        unc = COVERAGE_FACTORS[name] * math.hypot(row["sigma_" + name], MODEL_ERROR_FLOORS.get(name, 0.0))
+        unc = reported_uncertainty(name, row["sigma_" + name])
         out[uncertainty_column(name)] = 100 * unc / row["truth_" + name] if name == "spin_radps" else unc
     return out
 

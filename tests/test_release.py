@@ -191,8 +191,8 @@ def test_backwards_timestamps_name_the_file(broken_throws):
     assert m.cameras["side"].status == "ok"
     speed = m.parameters["speed_mps"]
     # truth 17.664 m/s; one camera fewer: a wider but honest uncertainty, not an unbounded one. The
-    # bound is on the 1-sigma before the coverage factor (0.97 m/s when measured, reported 2.44 m/s
-    # with the factor 2.511), so that a recalibrated factor does not move it
+    # bound is on the 1-sigma before the coverage factor (1.2 m/s; about 1 m/s is measured), so
+    # that a recalibrated factor does not move it
     assert speed.ok and abs(speed.value - 17.664) <= speed.uncertainty < 1.2 * COVERAGE_FACTORS["speed_mps"], (
         speed.value, speed.uncertainty)
 

@@ -2059,7 +2059,8 @@ def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings:
                 parallax = None
                 if nuisance is not None and nuisance.z is not None:
                     # field m per m of height of each detection, where it was mapped
-                    parallax = np.where(found[:, None], mapped(heights + 1.0) - xy, np.nan)
+                    parallax = _parallax_rows(ground_map, frames, pixels_filled, heights,
+                                              found & np.isfinite(pixels_filled[:, 0]))
                 release_time, rt_unc, heading, heading_unc, speed = release_from_shape(
                     path.pts, np.where(found[:, None], xy, np.nan), path.release_point, shape,
                     window=settings.shape_window, max_gap=settings.max_release_gap,
@@ -2095,9 +2096,17 @@ def detection_parallax(path: DronePath, ground_map: Any) -> np.ndarray:
     by the plane ``z = h``), so ``xy_raw + parallax * (h_new - heights)`` is the detection mapped
     at another height ``h_new`` exactly.
     """
-    out = np.full((len(path), 2), np.nan)
-    for i in np.flatnonzero(path.found & np.isfinite(path.pixels[:, 0]) & np.isfinite(path.heights)):
-        k, px, h = int(path.frames[i]), path.pixels[i][None], float(path.heights[i])
+    rows = path.found & np.isfinite(path.pixels[:, 0]) & np.isfinite(path.heights)
+    return _parallax_rows(ground_map, path.frames, path.pixels, path.heights, rows)
+
+
+def _parallax_rows(ground_map: Any, frames: np.ndarray, pixels: np.ndarray, heights: np.ndarray,
+                   rows: np.ndarray) -> np.ndarray:
+    """Field m per m of height of the detections ``rows`` (bool, shape (N,)) of ``pixels`` (N, 2)
+    at ``frames`` (N,) mapped at ``heights`` (N,), m; NaN in the other rows."""
+    out = np.full((len(frames), 2), np.nan)
+    for i in np.flatnonzero(rows):
+        k, px, h = int(frames[i]), pixels[i][None], float(heights[i])
         out[i] = ground_map.pixel_to_field(k, px, h + 1.0)[0] - ground_map.pixel_to_field(k, px, h)[0]
     return out
 

@@ -746,7 +746,8 @@ def _shape_nuisance(disc, release, wind, trajectory, params: dict, throw: Throw,
 
 
 def _height_flight(disc, release, wind, trajectory, path: DronePath, ground_map: Any, params: dict, throw: Throw,
-                   rounds: int = _HEIGHT_FIT_ROUNDS, names: Sequence[str] = _HEIGHT_NUISANCES):
+                   rounds: int = _HEIGHT_FIT_ROUNDS, names: Sequence[str] = _HEIGHT_NUISANCES,
+                   nuisance: ShapeNuisance | None = None):
     """The simulated flight whose heights map the drone path's detections: the measured release
     with its inputs ``names`` fitted to the WHOLE drone path (with their parallax).
 
@@ -762,6 +763,9 @@ def _height_flight(disc, release, wind, trajectory, path: DronePath, ground_map:
     The drone's landing time is a datum of the fit (``_LANDING_TIME_SIGMA``): the flight time is
     what the lift does to the heights, and without it the fit could trade the nose for the roll.
 
+    ``nuisance``, when given, is :func:`_shape_nuisance` of ``release`` on ``trajectory`` for
+    ``names`` (the heading fit's, made just before): the first round's, not simulated again.
+
     Returns
     -------
     (trajectory, theta)
@@ -775,9 +779,10 @@ def _height_flight(disc, release, wind, trajectory, path: DronePath, ground_map:
     theta = np.zeros(len(sigmas))
     flight = trajectory
     parallax = detection_parallax(path, ground_map)
-    for _ in range(rounds):
-        nuisance = _shape_nuisance(disc, *_with_nuisance(release, wind, sigmas, theta, names), flight, params, throw,
-                                   sigmas=sigmas, names=names)
+    for round_ in range(rounds):
+        if round_ or nuisance is None or tuple(nuisance.names) != tuple(names):
+            nuisance = _shape_nuisance(disc, *_with_nuisance(release, wind, sigmas, theta, names), flight, params,
+                                       throw, sigmas=sigmas, names=names)
         try:
             step, _ = fit_flight_nuisance(path.t, path.xy_raw, path.heights, parallax, path.release_point,
                                           (flight.t, flight.position), nuisance, prior_offset=theta,
@@ -1032,7 +1037,7 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
                     # got worse, docs/process.md)
                     try:
                         heights_from, _ = _height_flight(disc, release, wind, trajectory, path, ground.ground_map,
-                                                         params, throw)
+                                                         params, throw, nuisance=nuisance)
                     except Exception as exc:  # a failed height fit only loses the correction
                         logger.warning("throw %s: parallax heights of the measured release (height fit failed: "
                                        "%s: %s)", throw.id, type(exc).__name__, exc)

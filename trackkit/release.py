@@ -48,7 +48,7 @@ from trackkit.estimators.tracking import DiscObservations, measure_disc, search_
 from trackkit.video import VideoError, read_timestamps
 
 __all__ = ["measure_release", "ReleaseMeasurement", "Measured", "CameraTrack", "NEAR_ROLES",
-           "COVERAGE_FACTORS", "MODEL_ERROR_FLOORS", "FIT_WINDOW"]
+           "COVERAGE_FACTORS", "MODEL_ERROR_FLOORS", "FIT_WINDOW", "reported_uncertainty"]
 
 log = logging.getLogger(__name__)
 
@@ -254,11 +254,16 @@ def _missing(name: str, reason: str) -> Measured:
     return Measured(name, math.nan, math.nan, "", reason)
 
 
+def reported_uncertainty(name: str, sigma: float) -> float:
+    """The uncertainty reported for a fit's 1-sigma ``sigma`` of parameter ``name`` (CSV units):
+    :data:`MODEL_ERROR_FLOORS` added in quadrature, times :data:`COVERAGE_FACTORS`."""
+    return math.hypot(float(sigma), MODEL_ERROR_FLOORS.get(name, 0.0)) * COVERAGE_FACTORS[name]
+
+
 def _measured(name: str, value: float, sigma: float, provenance: str) -> Measured:
     if not (math.isfinite(value) and math.isfinite(sigma)):
         return _missing(name, f"fit gave no finite value ({provenance})")
-    total = math.hypot(float(sigma), MODEL_ERROR_FLOORS.get(name, 0.0))
-    return Measured(name, float(value), total * COVERAGE_FACTORS[name], provenance, "")
+    return Measured(name, float(value), reported_uncertainty(name, sigma), provenance, "")
 
 
 def _clean_window(obs: DiscObservations) -> NDArray[np.int64]:

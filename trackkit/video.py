@@ -1570,7 +1570,6 @@ def _halve_yuv420p(frame: av.VideoFrame) -> np.ndarray:
     w, h = frame.width // 2, frame.height // 2
     out = np.empty((h * 3 // 2, w), dtype=np.uint8)
     chroma = out[h:].reshape(2, h // 2, w // 2)  # I420: U then V, each (h/2, w/2) packed
-    for plane, target in zip(frame.planes, (out[:h], chroma[0], chroma[1])):
-        source = np.frombuffer(plane, np.uint8).reshape(plane.height, plane.line_size)[:, :plane.width]
-        cv2.resize(source, (target.shape[1], target.shape[0]), dst=target, interpolation=cv2.INTER_AREA)
+    for k, target in enumerate((out[:h], chroma[0], chroma[1])):
+        cv2.resize(_plane(frame, k), (target.shape[1], target.shape[0]), dst=target, interpolation=cv2.INTER_AREA)
     return out

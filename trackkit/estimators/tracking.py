@@ -619,10 +619,15 @@ class _Choice:
     slow: float
     fast: float
 
+    @staticmethod
+    def longest(frame_dt: float) -> int:
+        """Detections in :data:`MAX_TRACK_SECONDS` (at least 8): the most a track's count weighs."""
+        return max(8, int(round(MAX_TRACK_SECONDS / frame_dt)))
+
     def weights(self, track, cands, pts_arr: NDArray, frame_dt: float) -> dict[str, float]:
         """The factors of a track's score (their product); ``count`` in detections, the rest in (0, 1]."""
         q, (x0, y0) = self.q, self.origin
-        longest = max(8, int(round(MAX_TRACK_SECONDS / frame_dt)))
+        longest = self.longest(frame_dt)
         slow, fast, receding = self.slow, self.fast, math.nan
         if self.along_flight(frame_dt):
             # a camera looking along the flight (behind the thrower) sees the disc's motion as a
@@ -666,7 +671,7 @@ class _Choice:
         return tracks[k], weights[k], scores[k]
 
 
-def _flight_done(track, weights: dict, score: float, tracks, n: int, pts_arr: NDArray, choice: _Choice,
+def _flight_done(track, weights: dict, tracks, n: int, pts_arr: NDArray, choice: _Choice,
                  cands, after_first: tuple[int, float]) -> bool:
     """Whether the search may stop at ``n`` decoded frames with ``track`` as its choice.
 
@@ -692,8 +697,7 @@ def _flight_done(track, weights: dict, score: float, tracks, n: int, pts_arr: ND
         return False
     if weights["count"] < EARLY_STOP_MIN_TRACK_SECONDS / frame_dt - 1e-9:
         return False
-    longest = max(8, int(round(MAX_TRACK_SECONDS / frame_dt)))
-    if choice.along_flight(frame_dt) and weights["count"] < longest:
+    if choice.along_flight(frame_dt) and weights["count"] < choice.longest(frame_dt):
         # neither speed nor direction is judged there, and the run-up carries the disc away from
         # the camera too: only a track with the longest count cannot be outscored by the flight
         return False
@@ -811,8 +815,8 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
             frames.append(frame.index)
             pts.append(frame.pts)
             n += 1
-            if not early_stop or n % step:
-                continue
+            if not early_stop or trials >= EARLY_STOP_MAX_TRIALS or n % step:
+                continue  # (after its last trial the search decodes to the end: no more checkpoints)
             # checkpoint: provisional candidates of the new frames against the background so far
             pts_arr = np.asarray(pts, float)
             if n >= EARLY_STOP_BACKGROUND_GROWTH * background_n:
@@ -822,14 +826,13 @@ def search_flight(path, camera, *, release_height: float = 1.5, diameter: float 
             tracks = linker.tracks()
             if not tracks:
                 continue
-            track, weights, score = choice.best(tracks, linker.cands, pts_arr)
-            if trials >= EARLY_STOP_MAX_TRIALS or not _flight_done(track, weights, score, tracks, n, pts_arr, choice,
-                                                                   linker.cands, after_first):
+            track, weights, _ = choice.best(tracks, linker.cands, pts_arr)
+            if not _flight_done(track, weights, tracks, n, pts_arr, choice, linker.cands, after_first):
                 continue
             trials += 1
             # the search as it would run on the video cut here, and stop if its choice is done too
             result = search(stack[:n], pts_arr, label=str(path))
-            if result is not None and _flight_done(result[2], result[3], result[4], result[1], n, pts_arr,
+            if result is not None and _flight_done(result[2], result[3], result[1], n, pts_arr,
                                                    choice, result[0], after_first):
                 found = result
                 break
