@@ -14,13 +14,14 @@ the tests never use). Spin errors are relative (%).
 
     .venv/bin/python benchmarks/bench_release.py [--sample 20] [--full 5] [--other 6] [--full-session PATH]
 
-``--calibrate 45`` instead measures the training sessions (never benchmarked) and prints the
-floors and factors for ``trackkit/release.py`` (``constants``), calibrated to hold on sessions
-the calibration did not see (:func:`_held_out_widening`). ``--measured DIR`` keeps each session's
+``--calibrate 72`` instead measures the training sessions (never benchmarked) and prints the
+floors and factors for ``trackkit/release.py`` (``constants``): the narrowest that cover every
+training session, which covers a new session whole with probability >= S / (S + 1)
+(:func:`_session_rule`). ``--measured DIR`` keeps each session's
 measurement (errors and fitted sigmas) while the measurement code is unchanged, so that a rerun
 with other constants, or the benchmark after a recalibration, measures nothing:
 
-    .venv/bin/python benchmarks/bench_release.py --no-render --calibrate 45 --measured /tmp/cov/measured
+    .venv/bin/python benchmarks/bench_release.py --no-render --calibrate 72 --measured /tmp/cov/measured
 """
 
 from __future__ import annotations
@@ -214,17 +215,18 @@ def _summary(rows: list[dict]) -> dict:
 
 
 #: Training sessions (4 throws each, seeds never benchmarked), as /tmp/bench_sessions/render.py
-#: renders them: right-handed backhand unless stated.
+#: renders them: right-handed backhand unless stated; disc and colour drawn from the seed.
 TRAINING = [dict(seed=501), dict(seed=502), dict(seed=503, handedness="left", style="forehand"),
             dict(seed=504, handedness="right", style="forehand"), dict(seed=505),
             dict(seed=506, handedness="left", style="backhand"), dict(seed=507),
             dict(seed=508, handedness="right", style="forehand"),
+            dict(seed=509), dict(seed=510), dict(seed=511, handedness="left", style="forehand"),
+            dict(seed=512, handedness="right", style="forehand"), dict(seed=513),
+            dict(seed=514, handedness="left", style="backhand"), dict(seed=515),
+            dict(seed=516, handedness="right", style="forehand"),
             # at the real cameras' size: the fits are tighter there, the model errors are not
-            dict(seed=601, preset="full", throws=2), dict(seed=602, preset="full", throws=3)]
-#: Percentile of |error| / fitted sigma over the training throws that sets a coverage factor: the
-#: 95th, not the 90th, so that the 90 % coverage holds on throws the calibration never saw (a
-#: 90th percentile of ~30 ratios moves by ~20 % between samples).
-CALIBRATION_PERCENTILE = 95
+            dict(seed=601, preset="full", throws=2), dict(seed=602, preset="full", throws=3),
+            dict(seed=603, preset="full", throws=3)]
 
 
 def _session_offset_rms(err: np.ndarray, sessions: np.ndarray) -> float:
@@ -233,7 +235,8 @@ def _session_offset_rms(err: np.ndarray, sessions: np.ndarray) -> float:
     A session has one disc, one colour, one scene and one set of cameras, and its throws' errors
     share an offset (the side camera's centroid bias depends on the disc's colour, for one): the
     mean square of the per-session mean errors, less the part their throws' scatter explains
-    (``var / n``). Sessions of one throw add no information and are left out.
+    (``var / n``). Sessions of one throw add no information and are left out. A diagnostic of
+    the calibration's output, not an input of its rule.
 
     Parameters
     ----------
@@ -258,61 +261,56 @@ def _session_offset_rms(err: np.ndarray, sessions: np.ndarray) -> float:
     return float(np.sqrt(max(0.0, float(np.mean(np.square(means))) - float(np.mean(noise)))))
 
 
-def _floor_and_factor(abs_err: np.ndarray, sigma: np.ndarray, groups: np.ndarray, *,
-                      floors: bool = True, lowest: float = 0.0) -> tuple[float, float]:
-    """Model-error floor and coverage factor giving the narrowest median reported uncertainty.
+#: The smallest coverage factor the rule gives (the Gaussian 90 % two-sided quantile): a
+#: factor below it would promise less than a normal error of the fitted sigma needs.
+LEAST_FACTOR = 1.645
 
-    For floors from `lowest` (the sessions' systematic error, :func:`_session_offset_rms`: a
-    floor below it would let the few training sessions' offsets stand for every session's) to
-    the 95th percentile of |error| (41 steps) the factor is the largest,
-    over the training groups (the render presets: sample-size and real-size footage), of the
-    group's CALIBRATION_PERCENTILE of |error| / hypot(sigma, floor), and at least 1.645; the pair
-    whose ``factor * hypot(sigma, floor)`` has the smallest median wins. Taking the worst group
-    keeps the real-size throws covered: their fits are tighter (smaller sigma) but their model
-    errors are not, and in a pooled percentile the fewer real-size throws are outvoted. With
-    ``floors=False`` only the factor is fitted (floor 0).
+
+def _cover_every_throw(abs_err: np.ndarray, sigma: np.ndarray, *, floors: bool = True) -> tuple[float, float]:
+    """The narrowest (floor, factor) whose ``factor * hypot(sigma, floor)`` covers every throw given.
+
+    Floors from 0 to the 95th percentile of |error| (81 steps; 0 only with ``floors=False``);
+    for each, the factor is the largest ratio |error| / hypot(sigma, floor), never below
+    :data:`LEAST_FACTOR`; the pair with the smallest median reported uncertainty wins.
+
+    Parameters
+    ----------
+    abs_err, sigma : ndarray, shape (N,)
+        Absolute errors and the fits' own 1-sigma (same units, finite, sigma > 0).
+    floors : bool
+        False: factor only (floor 0), as for the relative spin errors.
+
+    Returns
+    -------
+    floor, factor : float
+        Rounded up (4 and 3 decimals), so that the rounding loses no throw.
     """
     best = None
-    lowest = float(lowest) if floors else 0.0
-    for floor in np.linspace(lowest, max(lowest, float(np.percentile(abs_err, 95))), 41 if floors else 1):
+    for floor in np.linspace(0.0, float(np.percentile(abs_err, 95)), 81) if floors else [0.0]:
         total = np.hypot(sigma, floor)
-        ratio = abs_err / total
-        factor = max([float(np.percentile(ratio[groups == g], CALIBRATION_PERCENTILE)) for g in np.unique(groups)]
-                     + [1.645])
-        score = float(np.median(factor * total))
-        if best is None or score < best[0] - 1e-12:
-            best = (score, floor, factor)
-    return round(best[1], 4), round(best[2], 3)
+        factor = max(LEAST_FACTOR, float(np.max(abs_err / total)))
+        price = float(np.median(factor * total))
+        if best is None or price < best[0] - 1e-12:
+            best = (price, float(floor), factor)
+    return math.ceil(best[1] * 1e4) / 1e4, math.ceil(best[2] * 1e3) / 1e3
 
 
-#: Coverage the calibration asks of the uncertainties on training sessions it did not see: pooled
-#: over the leave-one-session-out folds (:func:`_held_out_widening`), in each footage size. 95 %,
-#: not the 90 % the uncertainties promise: the held-out coverage of ~30 throws from 10 sessions is
-#: itself uncertain by several per cent, and the margin keeps the promise on new sessions.
-HELD_OUT_COVERAGE = 0.95
+def _session_rule(err: np.ndarray, sigma: np.ndarray, groups: np.ndarray, sessions: np.ndarray, *,
+                  floors: bool = True) -> dict:
+    """Floor and factor that cover every throw of every training session, and how that holds out of session.
 
-
-def _held_out_widening(err: np.ndarray, sigma: np.ndarray, groups: np.ndarray, sessions: np.ndarray, *,
-                       floors: bool = True) -> dict:
-    """Floor and factor whose coverage holds on sessions the calibration did not see.
-
-    Throws of one session share one disc, colour, scene and set of cameras, and so an offset;
-    :func:`_floor_and_factor` fitted on all training throws sees only their sessions' offsets and
-    covers its own throws better than a new session's (the benchmark found 0.6-0.85 where the
-    training throws had 0.92-0.95). The rule, leave one session out:
-
-    1. Fit (floor, factor) with :func:`_floor_and_factor` (its `lowest` the
-       :func:`_session_offset_rms` of the same throws) on all sessions but one, and give the
-       held-out session's throws their uncertainty ``factor * hypot(sigma, floor)``; every
-       session held out once.
-    2. Widen every fold's uncertainties alike: the floor by `a` in quadrature (an offset the
-       fold's sessions did not show, as in a random-effects model) and the factor by ``k >= 1``;
-       for each `a` (0 to the 95th percentile of |error|, 41 steps; 0 only with
-       ``floors=False``) `k` is the smallest giving :data:`HELD_OUT_COVERAGE` of the held-out
-       throws of each footage size (`groups`).
-    3. Of these pairs the one whose widening of the fit on all sessions,
-       ``k * factor_all * hypot(sigma, hypot(floor_all, a))``, has the smallest median over
-       the training throws wins (the narrowest uncertainty the held-out coverage allows).
+    Throws of one session share one disc, colour, scene and set of cameras, and so an offset: the
+    unit a new measurement resembles is a session, not a throw. The rule takes the narrowest
+    (floor, factor) covering every training throw (:func:`_cover_every_throw`). Its guarantee is
+    the split-conformal one at the session level: if a new session is exchangeable with the S
+    training sessions, its largest |error| / hypot(sigma, floor) exceeds the largest of the S
+    training sessions' with probability at most 1 / (S + 1), so *all* of a new session's throws
+    are covered with probability >= S / (S + 1) (19 sessions: 0.95), and each throw at least as
+    often: the 90 % the uncertainties promise, with a margin, without assuming the errors'
+    distribution. (The floor is chosen on the same throws, which weakens the bound a little.)
+    Earlier rules (a 95th percentile of the training throws' ratios; then that, widened to cover
+    95 % of leave-one-session-out throws) covered 0.6-0.85 of some benchmark groups' pitch, yaw
+    and spin: a quantile of ~35 ratios is itself too uncertain to promise 90 % elsewhere.
 
     Parameters
     ----------
@@ -321,69 +319,48 @@ def _held_out_widening(err: np.ndarray, sigma: np.ndarray, groups: np.ndarray, s
     sigma : ndarray, shape (N,)
         The fits' own 1-sigma uncertainties (no floor, no factor), positive.
     groups : ndarray, shape (N,)
-        Footage size of each throw (the render preset).
+        Footage size of each throw (the render preset), for the diagnostics.
     sessions : ndarray, shape (N,)
         Session of each throw.
     floors : bool
-        False: factor only (floor 0, `a` = 0), as for the relative spin errors.
+        False: factor only (floor 0), as for the relative spin errors.
 
     Returns
     -------
     dict
-        ``floor``, ``factor`` (the widened all-session fit: the constants), ``fit_all`` (the
-        all-session fit before widening, floor and factor), ``k``, ``a``, ``held_out_coverage``
-        per footage size before widening (``k = 1, a = 0``: the plain rule's out-of-session
-        coverage) and after, ``training_coverage`` after, and ``folds`` (held-out session ->
-        its fold's floor and factor).
+        ``floor``, ``factor`` (the constants); ``sessions`` (S) and ``session_bound``
+        (S / (S + 1)); ``largest_ratios`` (the 3 largest |error| / hypot(sigma, floor), which set
+        the factor); and leave-one-session-out diagnostics of the same rule: ``held_out_coverage``
+        per footage size (each session's throws given the rule fitted on the others) and
+        ``held_out_sessions_covered`` (the fraction of held-out sessions with every throw covered).
     """
     abs_err = np.abs(err)
-    lowest = _session_offset_rms(err, sessions)
-    floor_all, factor_all = _floor_and_factor(abs_err, sigma, groups, floors=floors, lowest=lowest)
-    fold_floor, fold_factor, folds = np.empty(len(err)), np.empty(len(err)), {}
+    floor, factor = _cover_every_throw(abs_err, sigma, floors=floors)
+    held_unc = np.empty(len(err))
+    whole = []
     for name in np.unique(sessions):
-        held, train = sessions == name, sessions != name
-        fl, fa = _floor_and_factor(abs_err[train], sigma[train], groups[train], floors=floors,
-                                   lowest=_session_offset_rms(err[train], sessions[train]))
-        fold_floor[held], fold_factor[held] = fl, fa
-        folds[str(name)] = (fl, fa)
-
-    def held_unc(a: float, k: float = 1.0) -> np.ndarray:
-        return k * fold_factor * np.hypot(sigma, np.hypot(fold_floor, a))
-
-    def coverage(unc: np.ndarray) -> dict:
-        return {str(g): round(float(np.mean(abs_err[groups == g] <= unc[groups == g])), 3) for g in np.unique(groups)}
-
-    best = None
-    for a in np.linspace(0.0, float(np.percentile(abs_err, 95)), 41) if floors else [0.0]:
-        ratio = abs_err / held_unc(a)
-        k = 1.0
-        for g in np.unique(groups):
-            r = np.sort(ratio[groups == g])
-            # the smallest k covering ceil(HELD_OUT_COVERAGE * n) of the group's n held-out throws
-            k = max(k, float(r[math.ceil(HELD_OUT_COVERAGE * len(r) - 1e-9) - 1]))
-        k = math.ceil(k * 1000) / 1000  # rounded up: the rounding may not lose coverage
-        price = float(np.median(k * factor_all * np.hypot(sigma, np.hypot(floor_all, a))))
-        if best is None or price < best[0] - 1e-12:
-            best = (price, float(a), k)
-    _, a, k = best
-    floor = math.ceil(math.hypot(floor_all, a) * 1e4) / 1e4
-    factor = max(1.645, math.ceil(k * factor_all * 1000) / 1000)
-    return {"floor": floor, "factor": factor, "fit_all": (floor_all, factor_all), "k": k, "a": round(a, 4),
-            "held_out_coverage_before": coverage(held_unc(0.0)),
-            "held_out_coverage": coverage(held_unc(a, k)),
-            "training_coverage": round(float(np.mean(abs_err <= factor * np.hypot(sigma, floor))), 3),
-            "folds": folds}
+        held = sessions == name
+        fl, fa = _cover_every_throw(abs_err[~held], sigma[~held], floors=floors)
+        held_unc[held] = fa * np.hypot(sigma[held], fl)
+        whole.append(bool(np.all(abs_err[held] <= held_unc[held])))
+    ratios = np.sort(abs_err / np.hypot(sigma, floor))[::-1]
+    count = len(np.unique(sessions))
+    return {"floor": floor, "factor": factor, "sessions": count, "session_bound": round(count / (count + 1), 3),
+            "largest_ratios": [round(float(r), 2) for r in ratios[:3]],
+            "held_out_coverage": {str(g): round(float(np.mean(abs_err[groups == g] <= held_unc[groups == g])), 3)
+                                  for g in np.unique(groups)},
+            "held_out_sessions_covered": round(float(np.mean(whole)), 3)}
 
 
 def _calibrate(cache: Path, count: int, render: bool, measured: Path | None = None) -> dict:
-    """Floors and factors from the training renders, widened to hold out of session.
+    """Floors and factors from the training renders that cover every training session.
 
-    `TRAINING` (seeds 501..508, 4 sample-size throws each; 601 and 602, 2 and 3 at full size),
-    the first `count` throws, measured once per code version into `measured`
+    `TRAINING` (seeds 501..516, 4 sample-size throws each; 601, 602 and 603, 2, 3 and 3 at full
+    size), the first `count` throws, measured once per code version into `measured`
     (:func:`_measure_cached`). Per parameter: the ratios |error| / fitted sigma, the coverage and
-    median uncertainty with the current constants, the session offsets, and the
-    leave-one-session-out rule (:func:`_held_out_widening`) with the coverage and median
-    uncertainty it gives; ``constants``: the values for ``trackkit/release.py``.
+    median uncertainty with the current constants, the session offsets, and the rule
+    (:func:`_session_rule`) with the median uncertainty it gives and its leave-one-session-out
+    diagnostics; ``constants``: the values for ``trackkit/release.py``.
     """
     from trackkit.release import COVERAGE_FACTORS, MODEL_ERROR_FLOORS
     rows = []
@@ -398,7 +375,7 @@ def _calibrate(cache: Path, count: int, render: bool, measured: Path | None = No
         if folder is not None:
             rows += [dict(row, group=preset) for row in _measure_cached(measured, folder, hand, style, timing=False)]
     out = {"throws": len(rows), "sessions": sorted({r["session"] for r in rows}),
-           "code": _code_key(), "held_out_coverage_asked": HELD_OUT_COVERAGE}
+           "code": _code_key()}
     constants = {"COVERAGE_FACTORS": {}, "MODEL_ERROR_FLOORS": {}}
     groups = np.array([r["group"] for r in rows])
     sessions = np.array([r["session"] for r in rows])
@@ -413,17 +390,17 @@ def _calibrate(cache: Path, count: int, render: bool, measured: Path | None = No
         entry = {"measured": int(ok.sum())}
         if ok.any():
             z = np.abs(err[ok]) / sigma[ok]
-            rule = _held_out_widening(err[ok], sigma[ok], groups[ok], sessions[ok], floors=not name.startswith("spin"))
+            rule = _session_rule(err[ok], sigma[ok], groups[ok], sessions[ok], floors=not name.startswith("spin"))
             new_unc = rule["factor"] * np.hypot(sigma[ok], rule["floor"])
             entry.update({
                 "factor_p90": round(float(np.percentile(z, 90)), 3),
-                f"factor_p{CALIBRATION_PERCENTILE}": round(float(np.percentile(z, CALIBRATION_PERCENTILE)), 3),
+                "factor_p95": round(float(np.percentile(z, 95)), 3),
                 "coverage_now": round(float(np.mean(np.abs(err[ok]) <= unc_now[ok])), 3),
                 "median_unc_now": round(float(np.median(unc_now[ok])), 4),
                 "session_offset_rms": round(_session_offset_rms(err[ok], sessions[ok]), 4),
-                "floor_and_factor": rule["fit_all"],
-                "held_out": rule,
-                "median_unc_new": round(float(np.median(new_unc)), 4),
+                "rule": rule,
+                "median_unc_new": {str(g): round(float(np.median(new_unc[groups[ok] == g])), 4)
+                                   for g in np.unique(groups[ok])},
                 "z": [round(float(v), 2) for v in np.sort(z)]})
             constants["COVERAGE_FACTORS"][name] = rule["factor"]
             if rule["floor"] > 0:
@@ -447,9 +424,9 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=Path("/tmp/bench_sessions"))
     parser.add_argument("--no-render", action="store_true", help="use only sessions already rendered")
     parser.add_argument("--calibrate", type=int, default=0,
-                        help="instead: measure this many training throws (TRAINING: seeds 501..508, 601, "
-                             "602, never benchmarked) and print the floor and factor each parameter needs "
-                             "to cover HELD_OUT_COVERAGE of held-out training sessions ('constants')")
+                        help="instead: measure this many training throws (TRAINING: seeds 501..516, 601..603, "
+                             "never benchmarked; 72 is all) and print the floor and factor with which each "
+                             "parameter's uncertainty covers every training session ('constants')")
     parser.add_argument("--measured", type=Path, default=None,
                         help="folder caching each session's measurement (errors and fitted sigmas) while the "
                              "measurement code is unchanged: reruns with other constants measure nothing")

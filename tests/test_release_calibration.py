@@ -23,45 +23,59 @@ def _sessions(rng, count, throws, offset, scale):
     return err, sigma, sessions
 
 
-def test_held_out_widening_covers_new_sessions():
-    # 10 training sessions of 4 throws with a session offset as large as the typical throw error:
-    # the fit on the training throws alone undercovers new sessions in some draws, the held-out
-    # rule must cover >= 90 % of new sessions' throws in every draw
-    widened, plain = [], []
-    for seed in range(1, 7):
+def test_rule_covers_new_sessions():
+    # 19 training sessions of 4 throws with a session offset as large as the typical throw error:
+    # the rule covers every training throw, and >= 90 % of new sessions' throws in every draw,
+    # and a whole new session as often as the session-level conformal bound S / (S + 1) says
+    # (pooled over the draws, less 3 binomial sigmas)
+    throw_cover, session_cover = [], []
+    for seed in range(1, 9):
         rng = np.random.default_rng(seed)
-        err, sigma, sessions = _sessions(rng, 10, 4, 0.1, 1.5)
-        rule = bench_release._held_out_widening(err, sigma, np.full(err.size, "sample"), sessions.astype(str))
-        assert rule["held_out_coverage"]["sample"] >= bench_release.HELD_OUT_COVERAGE
-        assert rule["k"] >= 1 and rule["factor"] >= 1.645 and rule["floor"] >= rule["fit_all"][0]
-        new_err, new_sigma, _ = _sessions(rng, 2000, 4, 0.1, 1.5)
-        widened.append(np.mean(np.abs(new_err) <= rule["factor"] * np.hypot(new_sigma, rule["floor"])))
-        floor, factor = rule["fit_all"]
-        plain.append(np.mean(np.abs(new_err) <= factor * np.hypot(new_sigma, floor)))
-    assert min(widened) >= 0.90 > min(plain), (widened, plain)
-    assert np.all(np.array(widened) >= np.array(plain))
+        err, sigma, sessions = _sessions(rng, 19, 4, 0.1, 1.5)
+        rule = bench_release._session_rule(err, sigma, np.full(err.size, "sample"), sessions.astype(str))
+        assert np.all(np.abs(err) <= rule["factor"] * np.hypot(sigma, rule["floor"]))
+        assert rule["factor"] >= bench_release.LEAST_FACTOR and rule["session_bound"] == round(19 / 20, 3)
+        new_err, new_sigma, _ = _sessions(rng, 500, 4, 0.1, 1.5)
+        covered = (np.abs(new_err) <= rule["factor"] * np.hypot(new_sigma, rule["floor"])).reshape(500, 4)
+        throw_cover.append(covered.mean())
+        session_cover.append(covered.all(axis=1).mean())
+    assert min(throw_cover) >= 0.90, throw_cover
+    bound = 19 / 20
+    assert np.mean(session_cover) >= bound - 3 * math.sqrt(bound * (1 - bound) / len(session_cover)), session_cover
 
 
-def test_held_out_widening_per_footage_size():
-    # the few real-size throws have larger errors for their sigmas: they, not the many
-    # sample-size ones, must set the factor, and both sizes be covered when held out
+def test_rule_is_the_narrowest_covering_pair():
+    # no floor on the rule's grid with a narrower median uncertainty covers every throw
+    rng = np.random.default_rng(4)
+    err, sigma, _ = _sessions(rng, 10, 4, 0.05, 2.0)
+    floor, factor = bench_release._cover_every_throw(np.abs(err), sigma)
+    price = np.median(factor * np.hypot(sigma, floor))
+    for other in np.linspace(0.0, np.percentile(np.abs(err), 95), 81):
+        need = max(bench_release.LEAST_FACTOR, np.max(np.abs(err) / np.hypot(sigma, other)))
+        assert np.median(need * np.hypot(sigma, other)) >= price - 1e-3 * price
+
+
+def test_held_out_diagnostics_per_footage_size():
+    # the few real-size throws have larger errors for their sigmas: one of them, not the many
+    # sample-size ones, sets the factor; the held-out diagnostics are given per footage size
     rng = np.random.default_rng(3)
     err, sigma, sessions = _sessions(rng, 8, 4, 0.02, 1.0)
     err_full, sigma_full, sessions_full = _sessions(rng, 2, 3, 0.02, 3.0)
     groups = np.array(["sample"] * err.size + ["full"] * err_full.size)
-    rule = bench_release._held_out_widening(np.r_[err, err_full], np.r_[sigma, sigma_full], groups,
-                                            np.r_[sessions, 100 + sessions_full].astype(str))
-    assert min(rule["held_out_coverage"].values()) >= bench_release.HELD_OUT_COVERAGE
+    rule = bench_release._session_rule(np.r_[err, err_full], np.r_[sigma, sigma_full], groups,
+                                       np.r_[sessions, 100 + sessions_full].astype(str))
     ratio_full = np.abs(err_full) / np.hypot(sigma_full, rule["floor"])
     assert np.all(rule["factor"] >= ratio_full), (rule, ratio_full)
+    assert set(rule["held_out_coverage"]) == {"full", "sample"}
+    assert 0.0 <= rule["held_out_sessions_covered"] <= 1.0
 
 
 def test_relative_spin_has_no_floor():
     rng = np.random.default_rng(5)
     err, sigma, sessions = _sessions(rng, 6, 4, 0.05, 2.0)
-    rule = bench_release._held_out_widening(err, sigma, np.full(err.size, "sample"), sessions.astype(str),
-                                            floors=False)
-    assert rule["floor"] == 0 and rule["a"] == 0
+    rule = bench_release._session_rule(err, sigma, np.full(err.size, "sample"), sessions.astype(str), floors=False)
+    assert rule["floor"] == 0
+    assert math.isclose(rule["factor"], max(bench_release.LEAST_FACTOR, np.max(np.abs(err) / sigma)), rel_tol=1e-3)
 
 
 def test_cached_rows_report_the_current_constants():
