@@ -484,39 +484,23 @@ def _timed(function, *args, **kwargs) -> tuple[Any, float]:
 
 
 class _NearReviewCopies:
-    """The near cameras' AV1 review copies, encoded once the throw's own work is done.
+    """The near cameras' AV1 review copies, encoded in the background while the throw goes on.
 
     A copy holds ``RecordingSettings.near_copy_window`` around its camera's measured release, or
     the video's start when the release is unknown. It is encoded from the frames the release's
     search pass teed into :attr:`collectors` (a :class:`trackkit.video.ReviewFrames` per camera:
-    no second decode) where they cover that stretch, else transcoded from the video.
-
-    :meth:`plan` (once the release is measured) trims each camera's kept frames to its copy's
-    stretch; :meth:`results` encodes the copies, ``workers`` at a time, after the simulation,
-    the Monte Carlo and the comparison. Encoding them in background threads beside those steps
-    (as before) cost more than it hid: the encoding thread takes the GIL back after every
-    frame's encoder call, and beside a thread running Python or GIL-holding numba code each
-    take waits for that thread's switch interval (5 ms), so an 84-frame copy took 0.2-0.3 s
-    instead of 0.065 s and the simulation beside it ran 0.2-0.35 s longer (sample_102/02).
-    (Starting each copy from the first motion fit's release time, while the attitude and spin
-    fits ran, was not faster either: 0.1-0.2 s slower on two sample_102 throws.)
-
-    Parameters
-    ----------
-    throw : Throw
-    folder : pathlib.Path
-        Where the copies are written (``<throw>_<role>_review.mp4``).
-    workers : int, default 1
-        Copies encoded at once (threads); with nothing else running, one per spare core.
+    no second decode) where they cover that stretch, else transcoded from the video, in
+    background threads (PyAV and SVT-AV1 release the GIL) while the throw goes on. (Starting
+    each copy from the first motion fit's release time, while the attitude and spin fits run,
+    was not faster: 0.1-0.2 s slower on two sample_102 throws, within the runs' spread.)
     """
 
-    def __init__(self, throw: Throw, folder: Path, workers: int = 1) -> None:
+    def __init__(self, throw: Throw, folder: Path) -> None:
         from trackkit.recording import RecordingSettings
         from trackkit.video import ReviewFrames, VideoError
 
         self.throw, self.folder = throw, folder
         self.settings = RecordingSettings()
-        self.workers = max(1, int(workers))
         self.collectors: dict = {}
         for role in NEAR_ROLES:
             video = throw.videos.get(role)
@@ -526,64 +510,58 @@ class _NearReviewCopies:
                 self.collectors[role] = ReviewFrames(video, max_width=self.settings.near_max_width)
             except (VideoError, OSError) as exc:  # the release pass reports the video's problem
                 logger.debug("throw %s: no review frames for %s: %s", throw.id, role, exc)
-        #: role -> (start or None, stop, from the kept frames?): the copy's stretch, s on the camera's clock
-        self.windows: dict[str, tuple[float | None, float, bool]] = {}
+        self.jobs: dict[str, futures.Future] = {}
+        self._pool = futures.ThreadPoolExecutor(max_workers=self.settings.jobs,
+                                                thread_name_prefix=f"review-copy-{throw.id}")
 
-    def plan(self, measurement) -> None:
-        """Choose every camera's copy: around its measured release where there is one, else (a
-        camera with footage but no release) the video from its start; the kept frames outside
-        that stretch are dropped now (they are held until the copies are encoded)."""
+    def _start(self, role: str, release_time: float) -> None:
+        """Encode ``role``'s copy around ``release_time`` (s, its clock; NaN: unknown)."""
+        video = self.throw.videos.get(role)
+        if video is None or role in self.jobs:
+            return
+        start, stop = self.settings.near_copy_window(release_time)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.jobs[role] = self._pool.submit(self._make, role, video, start, stop)
+
+    def start_all(self, measurement) -> None:
+        """Start every camera's copy: around its measured release where there is one, else (a
+        camera with footage but no release) the video from its start."""
         tracks = {} if measurement is None else (getattr(measurement, "cameras", {}) or {})
         for role in NEAR_ROLES:
             track = tracks.get(role)
             release = float(getattr(track, "release_time", math.nan)) if track is not None else math.nan
-            if self.throw.videos.get(role) is None or not (math.isfinite(release) or role in self.collectors):
-                continue
-            start, stop = self.settings.near_copy_window(release)
-            frames = self.collectors.get(role)
-            teed = frames is not None and frames.covers(0.0 if start is None else start, stop)
-            self.windows[role] = (start, stop, teed)
-            if teed:  # (a frame period of margin: write() picks the stretch's frames itself)
-                margin = float(1 / frames.info.fps) if frames.info.fps else 1 / 30
-                frames.keep(-math.inf if start is None else start - margin, stop + margin)
-            else:
-                self.collectors.pop(role, None)
+            if math.isfinite(release) or role in self.collectors:
+                self._start(role, release)
 
-    def _make(self, role: str, video: Path, start: float | None, stop: float, teed: bool) -> Path:
+    def _make(self, role: str, video: Path, start: float | None, stop: float) -> Path:
         from trackkit.video import transcode_review_copy
 
         target = self.folder / f"{self.throw.id}_{role}_review.mp4"
+        frames = self.collectors.get(role)
         settings = self.settings
-        if teed:
-            self.collectors[role].write(target, start=start, stop=stop, codec="av1", crf=settings.crf,
-                                        preset=settings.preset)
+        if frames is not None and frames.covers(0.0 if start is None else start, stop):
+            frames.write(target, start=start, stop=stop, codec="av1", crf=settings.crf, preset=settings.preset)
         else:
             transcode_review_copy(video, target, max_width=settings.near_max_width, codec="av1", start=start,
                                   stop=stop, crf=settings.crf, preset=settings.preset, strict=False)
         return target
 
     def results(self) -> dict[str, Path]:
-        """Encode the planned copies and wait for them; {role: copy}. A failed copy is logged and
-        left out (the recording then makes its own or says why not)."""
+        """Wait for the copies; {role: copy}. A failed copy is logged and left out (the
+        recording then makes its own or says why not)."""
         copies = {}
-        if self.windows:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            with futures.ThreadPoolExecutor(max_workers=min(self.workers, len(self.windows)),
-                                            thread_name_prefix=f"review-copy-{self.throw.id}") as pool:
-                jobs = {role: pool.submit(self._make, role, self.throw.videos[role], start, stop, teed)
-                        for role, (start, stop, teed) in self.windows.items()}
-                for role, job in jobs.items():
-                    try:
-                        copies[role] = job.result()
-                    except (ValueError, OSError) as exc:
-                        logger.warning("throw %s: %s review copy failed: %s", self.throw.id, role, exc)
+        for role, job in self.jobs.items():
+            try:
+                copies[role] = job.result()
+            except (ValueError, OSError) as exc:
+                logger.warning("throw %s: %s review copy failed: %s", self.throw.id, role, exc)
         self.close()
         return copies
 
     def close(self) -> None:
-        """Free the kept frames."""
+        """Stop the encoding threads (once the started copies are done) and free the kept frames."""
+        self._pool.shutdown(wait=True)
         self.collectors = {}
-        self.windows = {}
 
 
 def _tracker_path(throw: Throw, release_xy) -> tuple[pd.DataFrame | None, float, float, float, str]:
@@ -959,10 +937,7 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
 
     # ---- 2. release parameters
     clock = time.perf_counter()
-    # the near copies are encoded at the end, when the throw's own threads are done: one
-    # encoder per core this process has to itself (--jobs N shares the cores among N throws)
-    near_copies = (_NearReviewCopies(throw, review_folder, workers=(os.cpu_count() or 1) // settings.jobs)
-                   if settings.recording else None)
+    near_copies = _NearReviewCopies(throw, review_folder) if settings.recording else None
     params, position, measurement = _measure_release(
         session, throw, cameras, calibration_problem, settings,
         review=near_copies.collectors if near_copies is not None else None)
@@ -976,7 +951,7 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
                                       + ("" if given else ", uncertainty: the study's measurement interval") + ")", "")
     release_xy = position[:2] if np.all(np.isfinite(position[:2])) else np.zeros(2)
     if near_copies is not None:
-        near_copies.plan(measurement)
+        near_copies.start_all(measurement)
     drone_copy = None
 
     # ---- 3. measured path
