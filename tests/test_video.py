@@ -499,26 +499,6 @@ def test_review_frames_halve_yuv420p_planes_to_their_two_by_two_means():
     assert np.abs(half.astype(int) - reference).max() <= 2
 
 
-@pytest.mark.parametrize("width, height", [(1280, 720), (1000, 548)])
-def test_review_frames_halve_yuv420p_in_bands_matches_the_whole_plane_at_sizes_cut_into_bands(width, height):
-    # 1280x720 (the sample drone footage): its 640x360 luma in bands of 102 rows, the last one
-    # shorter; 1000x548: 500x274 in bands of 131 rows, the last one 12
-    from trackkit.video import _SINGLE_THREAD_RESIZE_PIXELS, _halve_yuv420p
-
-    assert width // 2 * height // 2 > _SINGLE_THREAD_RESIZE_PIXELS  # more than one band
-    rng = np.random.default_rng(11)
-    planes = rng.integers(0, 256, size=(height * 3 // 2, width), dtype=np.uint8)
-    frame = av.VideoFrame.from_ndarray(planes, format="yuv420p")
-    half = _halve_yuv420p(frame)
-    h, w = height // 2, width // 2
-    whole = [cv2.resize(p, (p.shape[1] // 2, p.shape[0] // 2), interpolation=cv2.INTER_AREA)
-             for p in (planes[:height], planes[height:height + height // 4].reshape(height // 2, width // 2),
-                       planes[height + height // 4:].reshape(height // 2, width // 2))]
-    chroma = half[h:].reshape(2, h // 2, w // 2)
-    for got, expected in zip((half[:h], chroma[0], chroma[1]), whole):
-        np.testing.assert_array_equal(got, expected)
-
-
 def test_review_frames_keep_and_cover_a_stretch(clips, tmp_path):
     frames = ReviewFrames(clips["cfr"], max_width=100)
     with read_frames(clips["cfr"], start=0.5, stop=0.8, tap=frames) as reader:

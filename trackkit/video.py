@@ -1566,27 +1566,10 @@ def _halve_yuv420p(frame: av.VideoFrame) -> np.ndarray:
     exact 2x path is a few SIMD instructions per pixel): the filter an area or bilinear downscale
     by two amounts to, at a third of the cost of PyAV's ``reformat`` at 960x540, where the
     review copy's tee was a visible part of a small throw's recording time.
-
-    A plane is resized in bands of at most :data:`_SINGLE_THREAD_RESIZE_PIXELS` output samples,
-    which OpenCV runs in the calling thread: a larger resize is split over its thread pool,
-    whose hand-off cost more CPU than the resize itself (a 960x540 frame: 200-240 us of CPU
-    for 100-120 us of wall time, against 130-140 us in bands), on cores the throw's own
-    threads already keep busy. A band boundary on an even source row changes no output sample.
     """
     w, h = frame.width // 2, frame.height // 2
     out = np.empty((h * 3 // 2, w), dtype=np.uint8)
     chroma = out[h:].reshape(2, h // 2, w // 2)  # I420: U then V, each (h/2, w/2) packed
     for k, target in enumerate((out[:h], chroma[0], chroma[1])):
-        source = _plane(frame, k)
-        rows, width = target.shape
-        band = max(1, _SINGLE_THREAD_RESIZE_PIXELS // width)
-        for r in range(0, rows, band):
-            part = target[r:r + band]
-            cv2.resize(source[2 * r:2 * r + 2 * part.shape[0]], (width, part.shape[0]), dst=part,
-                       interpolation=cv2.INTER_AREA)
+        cv2.resize(_plane(frame, k), (target.shape[1], target.shape[0]), dst=target, interpolation=cv2.INTER_AREA)
     return out
-
-
-#: Output samples of a resize OpenCV does in the calling thread: its area resize asks for
-#: ``round(output samples / 2**16)`` stripes and runs a single stripe itself (kept under 2**16).
-_SINGLE_THREAD_RESIZE_PIXELS = (1 << 16) - 1
