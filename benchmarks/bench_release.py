@@ -14,14 +14,14 @@ the tests never use). Spin errors are relative (%).
 
     .venv/bin/python benchmarks/bench_release.py [--sample 20] [--full 5] [--other 6] [--full-session PATH]
 
-``--calibrate 72`` instead measures the training sessions (never benchmarked) and prints the
+``--calibrate 69`` instead measures the training sessions (never benchmarked) and prints the
 floors and factors for ``trackkit/release.py`` (``constants``): the narrowest that cover every
 training session, which covers a new session whole with probability >= S / (S + 1)
 (:func:`_session_rule`). ``--measured DIR`` keeps each session's
 measurement (errors and fitted sigmas) while the measurement code is unchanged, so that a rerun
 with other constants, or the benchmark after a recalibration, measures nothing:
 
-    .venv/bin/python benchmarks/bench_release.py --no-render --calibrate 72 --measured /tmp/cov/measured
+    .venv/bin/python benchmarks/bench_release.py --no-render --calibrate 69 --measured /tmp/cov/measured
 """
 
 from __future__ import annotations
@@ -95,12 +95,56 @@ def _reported(row: dict) -> dict:
     return out
 
 
+#: Modules a measurement starts from: what :func:`_measure_session` imports.
+MEASUREMENT_ROOTS = ("trackkit.release", "calibration.files", "simcore")
+
+
+def _measurement_modules(root: Path) -> list[Path]:
+    """Source files of the modules a measurement can run: the import closure of :data:`MEASUREMENT_ROOTS`.
+
+    Imports anywhere in a module count (a function's lazy import too), and a package counts with
+    its ``__init__``; only ``trackkit``, ``calibration`` and ``simcore`` modules are followed.
+    So a change to the drone path or the recording, which no measurement imports, keeps the
+    cache.
+    """
+    import ast
+
+    def source(name: str) -> Path | None:
+        base = root.joinpath(*name.split("."))
+        for path in (base.with_suffix(".py"), base / "__init__.py"):
+            if path.is_file():
+                return path
+        return None
+
+    seen: dict[str, Path] = {}
+    todo = list(MEASUREMENT_ROOTS)
+    while todo:
+        name = todo.pop()
+        path = source(name)
+        if name in seen or path is None:
+            continue
+        seen[name] = path
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        # a module's parent packages run their __init__ first
+        todo += [".".join(name.split(".")[:k]) for k in range(1, name.count(".") + 1)]
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                todo += [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    parts = package.split(".")
+                    base = ".".join(parts[:len(parts) - node.level + 1] + ([base] if base else []))
+                todo += [base] + [f"{base}.{alias.name}" for alias in node.names]
+    return sorted(path for name, path in seen.items() if name.split(".")[0] in ("trackkit", "calibration", "simcore"))
+
+
 def _code_key() -> str:
     """Hash of the measurement code: what a cached measurement is valid for.
 
-    The abstract syntax trees (comments and formatting do not count) of every module of
-    ``trackkit``, ``calibration`` and ``simcore``, with the two constants the calibration sets
-    (``COVERAGE_FACTORS``, ``MODEL_ERROR_FLOORS``) left out: changing them changes only the
+    The abstract syntax trees (comments and formatting do not count) of every module a
+    measurement can run (:func:`_measurement_modules`), with the two constants the calibration
+    sets (``COVERAGE_FACTORS``, ``MODEL_ERROR_FLOORS``) left out: changing them changes only the
     reported uncertainties, which :func:`_reported` recomputes; any other change remeasures. And
     this file's :func:`_measure_session` and :func:`_fitted_sigma` (what a row holds).
     """
@@ -108,14 +152,13 @@ def _code_key() -> str:
     import hashlib
     root = Path(__file__).resolve().parents[1]
     digest = hashlib.sha256()
-    for package in ("trackkit", "calibration", "simcore"):
-        for path in sorted((root / package).rglob("*.py")):
-            tree = ast.parse(path.read_text())
-            tree.body = [node for node in tree.body if not (
-                isinstance(node, (ast.Assign, ast.AnnAssign)) and any(
-                    isinstance(t, ast.Name) and t.id in ("COVERAGE_FACTORS", "MODEL_ERROR_FLOORS")
-                    for t in (node.targets if isinstance(node, ast.Assign) else [node.target])))]
-            digest.update(str(path.relative_to(root)).encode() + ast.dump(tree).encode())
+    for path in _measurement_modules(root):
+        tree = ast.parse(path.read_text())
+        tree.body = [node for node in tree.body if not (
+            isinstance(node, (ast.Assign, ast.AnnAssign)) and any(
+                isinstance(t, ast.Name) and t.id in ("COVERAGE_FACTORS", "MODEL_ERROR_FLOORS")
+                for t in (node.targets if isinstance(node, ast.Assign) else [node.target])))]
+        digest.update(str(path.relative_to(root)).encode() + ast.dump(tree).encode())
     # and what this file does with a measurement (not the calibration rule: changing it remeasures nothing)
     here = ast.parse(Path(__file__).read_text())
     digest.update("".join(ast.dump(node) for node in here.body if isinstance(node, ast.FunctionDef)
@@ -225,8 +268,7 @@ TRAINING = [dict(seed=501), dict(seed=502), dict(seed=503, handedness="left", st
             dict(seed=514, handedness="left", style="backhand"), dict(seed=515),
             dict(seed=516, handedness="right", style="forehand"),
             # at the real cameras' size: the fits are tighter there, the model errors are not
-            dict(seed=601, preset="full", throws=2), dict(seed=602, preset="full", throws=3),
-            dict(seed=603, preset="full", throws=3)]
+            dict(seed=601, preset="full", throws=2), dict(seed=602, preset="full", throws=3)]
 
 
 def _session_offset_rms(err: np.ndarray, sessions: np.ndarray) -> float:
@@ -355,8 +397,7 @@ def _session_rule(err: np.ndarray, sigma: np.ndarray, groups: np.ndarray, sessio
 def _calibrate(cache: Path, count: int, render: bool, measured: Path | None = None) -> dict:
     """Floors and factors from the training renders that cover every training session.
 
-    `TRAINING` (seeds 501..516, 4 sample-size throws each; 601, 602 and 603, 2, 3 and 3 at full
-    size), the first `count` throws, measured once per code version into `measured`
+    `TRAINING` (seeds 501..516, 4 sample-size throws each; 601 and 602, 2 and 3 at full size), the first `count` throws, measured once per code version into `measured`
     (:func:`_measure_cached`). Per parameter: the ratios |error| / fitted sigma, the coverage and
     median uncertainty with the current constants, the session offsets, and the rule
     (:func:`_session_rule`) with the median uncertainty it gives and its leave-one-session-out
@@ -424,8 +465,8 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=Path("/tmp/bench_sessions"))
     parser.add_argument("--no-render", action="store_true", help="use only sessions already rendered")
     parser.add_argument("--calibrate", type=int, default=0,
-                        help="instead: measure this many training throws (TRAINING: seeds 501..516, 601..603, "
-                             "never benchmarked; 72 is all) and print the floor and factor with which each "
+                        help="instead: measure this many training throws (TRAINING: seeds 501..516, 601, 602, "
+                             "never benchmarked; 69 is all) and print the floor and factor with which each "
                              "parameter's uncertainty covers every training session ('constants')")
     parser.add_argument("--measured", type=Path, default=None,
                         help="folder caching each session's measurement (errors and fitted sigmas) while the "

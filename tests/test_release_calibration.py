@@ -91,3 +91,15 @@ def test_cached_rows_report_the_current_constants():
         assert math.isclose(out[uncertainty_column(name)], expected), name
         # and the sigma recovered from a reported uncertainty is the fit's own
         assert math.isclose(bench_release._fitted_sigma(name, unc), sigma[name]), name
+
+
+def test_cache_key_covers_the_measurement_code_only():
+    # the measurement's import closure: the estimators and what they import, not the drone path,
+    # the pipeline or the recording (a change there keeps the benchmark's cached measurements)
+    root = Path(__file__).resolve().parents[1]
+    names = {str(p.relative_to(root)) for p in bench_release._measurement_modules(root)}
+    for needed in ("trackkit/release.py", "trackkit/estimators/attitude.py", "trackkit/estimators/tracking.py",
+                   "trackkit/video.py", "calibration/camera.py", "simcore/simulate.py", "trackkit/__init__.py"):
+        assert needed in names, needed
+    for unrelated in ("trackkit/drone_path.py", "trackkit/pipeline.py", "trackkit/recording.py", "trackkit/cli.py"):
+        assert unrelated not in names, unrelated
