@@ -151,6 +151,12 @@ class DroneTrackSettings:
         the shape to follow such an offset, while with the exact shape the offset alone made the
         heading worse (``bench_drone.py`` ``release_shape``: 0.170 -> 0.211 deg mean). 0 leaves
         the offset out.
+    shape_time_scale_floor : float
+        Relative 1-sigma error of the track's own time scale (its ground map's and
+        registration's scale), added in quadrature to the simulated speed's uncertainty
+        (``ShapeNuisance.time_scale_sigma``) in the prior of the aligned time scale. With the
+        true release's shape and the true heights the fitted time scale was within 0.7 % of 1
+        on the 20 sample throws (RMS 0.3 %; docs/process.md).
     smooth_window : int
         Frames of the local quadratic smoother of the mapped path (odd; 1 = no smoothing).
     max_fill : int
@@ -201,6 +207,7 @@ class DroneTrackSettings:
     shape_window: float = 0.8
     shape_heading_floor: float = math.radians(0.3)
     shape_offset_sigma: float = 0.05
+    shape_time_scale_floor: float = 0.005
     smooth_window: int = 5
     max_fill: int = 6
     landing_search: float = 3.0
@@ -1806,12 +1813,17 @@ class ShapeNuisance:
     flight_time : ndarray, shape (P,), optional
         s of flight time per 1 sigma (:func:`fit_flight_nuisance` compares it with the landing
         the drone saw).
+    time_scale_sigma : float
+        Relative 1-sigma uncertainty of the shape's horizontal speed (the measured release's
+        speed and pitch): the prior of the time scale :func:`release_from_shape` fits, the
+        speed ratio of the track to the shape. 0 leaves the time scale free.
     """
 
     xy: np.ndarray
     z: np.ndarray | None = None
     names: tuple[str, ...] = ()
     flight_time: np.ndarray | None = None
+    time_scale_sigma: float = 0.0
 
     def __post_init__(self) -> None:
         xy = np.asarray(self.xy, dtype=np.float64)
@@ -1830,6 +1842,9 @@ class ShapeNuisance:
             object.__setattr__(self, "flight_time", flight_time)
         if self.names and len(self.names) != xy.shape[2]:
             raise ValueError(f"ShapeNuisance.names: {len(self.names)} names for {xy.shape[2]} inputs")
+        sigma = self.time_scale_sigma
+        if isinstance(sigma, bool) or not isinstance(sigma, (int, float)) or not (math.isfinite(sigma) and sigma >= 0):
+            raise ValueError(f"ShapeNuisance.time_scale_sigma: expected a non-negative number, got {sigma!r}")
 
 
 def _mixed_soft_l1(n_robust: int, scale: float) -> Callable[[np.ndarray], np.ndarray]:
@@ -1853,8 +1868,8 @@ def _mixed_soft_l1(n_robust: int, scale: float) -> Callable[[np.ndarray], np.nda
 def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, shape: FlightShape, *,
                        window: float = 1.2, max_gap: float = 0.6, min_sigma: float = 0.02,
                        start: tuple[float, float] | None = None, nuisance: ShapeNuisance | None = None,
-                       parallax: np.ndarray | None = None,
-                       offset_sigma: float = 0.0) -> tuple[float, float, float, float, float]:
+                       parallax: np.ndarray | None = None, offset_sigma: float = 0.0,
+                       time_scale_sigma: float = 0.0) -> tuple[float, float, float, float, float]:
     """Release time and initial heading by aligning a simulated flight with the early track.
 
     The measured points ``xy`` at clock times ``t`` are modelled as the simulated path turned
@@ -1878,6 +1893,11 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
     constant offset ``o n`` of the detections across the initial heading (``n`` its left
     normal, prior ``o ~ N(0, offset_sigma^2)``; along the track an offset is a release time
     shift) is fitted the same way: ``xy(t) = r0 + R(delta) (s(k (t - t_r)) - r0) + o n``.
+    With ``time_scale_sigma``, ``log k ~ N(0, time_scale_sigma^2)``: the shape was simulated
+    with the measured speed, and a free ``k`` trades with the heading through the curvature (run
+    faster, the shape turns more within the window; with the nuisances the fit took a 4 %
+    faster flight with more nose and turned the heading by -1 deg on sample_102/02, where the
+    speed was measured to 0.75 %).
 
     Parameters
     ----------
@@ -1902,6 +1922,8 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
         height); needed for ``nuisance.z`` to be used.
     offset_sigma : float, m
         Prior sigma of a constant offset of the detections across the track (0: none).
+    time_scale_sigma : float
+        Prior sigma of ``log k``, the time scale (relative; 0: free).
 
     Returns
     -------
@@ -1928,6 +1950,8 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
         n_shape = nuisance.xy.shape[2]
     if not (math.isfinite(offset_sigma) and offset_sigma >= 0):
         raise ValueError(f"offset_sigma: expected a non-negative number of m, got {offset_sigma!r}")
+    if not (math.isfinite(time_scale_sigma) and time_scale_sigma >= 0):
+        raise ValueError(f"time_scale_sigma: expected a non-negative number, got {time_scale_sigma!r}")
     # across the track only: an offset along it is a shift of the release time
     n_offset = 1 if offset_sigma > 0 else 0
     n_nuisance = n_shape + n_offset
@@ -1973,9 +1997,12 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
             observed = pp + parallax * dz[:, None]
         return (model(params) - observed).ravel()
 
+    time_prior = [] if time_scale_sigma == 0 else [2]  # the index of log k, when it has a prior
+
     def residual(params, sigma):
-        # data in units of their sigma, then the nuisances' standard-normal prior
-        return np.concatenate([data_residual(params) / sigma, params[3:]])
+        # data in units of their sigma, then the nuisances' standard-normal prior (and the time
+        # scale's, around the simulated speed)
+        return np.concatenate([data_residual(params) / sigma, params[3:], params[time_prior] / (time_scale_sigma or 1.0)])
 
     delta0 = (heading0 - heading_model + math.pi) % (2 * math.pi) - math.pi
     across = np.array([-math.sin(heading0), math.cos(heading0)])  # left of the initial heading
@@ -2065,7 +2092,8 @@ def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings:
                     path.pts, np.where(found[:, None], xy, np.nan), path.release_point, shape,
                     window=settings.shape_window, max_gap=settings.max_release_gap,
                     start=(release_time, heading), nuisance=nuisance, parallax=parallax,
-                    offset_sigma=settings.shape_offset_sigma if nuisance is not None else 0.0)
+                    offset_sigma=settings.shape_offset_sigma if nuisance is not None else 0.0,
+                    time_scale_sigma=_time_scale_prior(nuisance, settings))
                 heading_unc = math.hypot(heading_unc, settings.shape_heading_floor)
         except ValueError as exc:
             message = "; ".join(m for m in (message, f"no release time: {exc}") if m)
@@ -2087,6 +2115,14 @@ def _map_path(path: DronePath, ground_map: Any, height: HeightProfile, settings:
     return replace(path, t=t, xy=smooth, xy_raw=xy_raw, heights=heights,
                    release_time=float("nan") if release_time is None else float(release_time),
                    release_time_unc=rt_unc, heading=heading, heading_unc=heading_unc, speed=speed, message=message)
+
+
+def _time_scale_prior(nuisance: ShapeNuisance | None, settings: DroneTrackSettings) -> float:
+    """Prior sigma of the shape fit's ``log k``: the shape's speed uncertainty with the track's own
+    scale error in quadrature; 0 (free) without a speed uncertainty."""
+    if nuisance is None or nuisance.time_scale_sigma == 0:
+        return 0.0
+    return math.hypot(nuisance.time_scale_sigma, settings.shape_time_scale_floor)
 
 
 def detection_parallax(path: DronePath, ground_map: Any) -> np.ndarray:

@@ -708,6 +708,21 @@ def _nuisance_sigmas(wind, params: dict, throw: Throw, names: Sequence[str] = _S
     return np.array([wind_sigma if name.startswith("wind_") else sigma(columns[name]) for name in names])
 
 
+def _time_scale_sigma(release, params: dict) -> float:
+    """Relative 1 sigma of ``release``'s horizontal speed, ``speed cos(pitch)``, from the measured
+    speed's and pitch's uncertainties (the study's intervals when missing): the prior of the time
+    scale the drone heading fit aligns the simulated flight with
+    (:attr:`trackkit.drone_path.ShapeNuisance.time_scale_sigma`)."""
+    def sigma(column):
+        unc = params[column].uncertainty
+        value = unc if np.isfinite(unc) and unc > 0 else _STUDY_INTERVALS[column]
+        return math.radians(value) if column.endswith("_deg") else float(value)
+
+    speed = sigma("speed_mps") / max(float(release.speed), 1.0)
+    pitch = abs(math.tan(float(release.pitch))) * sigma("pitch_deg")
+    return float(math.hypot(speed, pitch))
+
+
 def _with_nuisance(release, wind, sigmas: np.ndarray, theta: np.ndarray, names: Sequence[str] = _SHAPE_NUISANCES):
     """(release, wind) with the nuisances ``names`` moved by ``theta`` (in units of ``sigmas``)."""
     step = dict(zip(names, np.asarray(theta, dtype=float) * sigmas))
@@ -725,7 +740,7 @@ def _shape_nuisance(disc, release, wind, trajectory, params: dict, throw: Throw,
     """How the simulated flight ``trajectory`` of ``release`` changes per 1 sigma of each of
     ``names`` (by default its nose, roll and horizontal wind; central differences of
     simulations, on ``trajectory.t``; the sigmas: :func:`_nuisance_sigmas` of ``wind`` unless
-    given)."""
+    given), and its speed's uncertainty (:func:`_time_scale_sigma`)."""
     from simcore import simulate
 
     sigmas = _nuisance_sigmas(wind, params, throw, names) if sigmas is None else sigmas
@@ -742,7 +757,7 @@ def _shape_nuisance(disc, release, wind, trajectory, params: dict, throw: Throw,
         z_columns.append(change[:, 2])
         times.append((flight_times[0] - flight_times[1]) / 2.0)
     return ShapeNuisance(xy=np.stack(xy_columns, axis=2), z=np.stack(z_columns, axis=1), names=tuple(names),
-                         flight_time=np.array(times))
+                         flight_time=np.array(times), time_scale_sigma=_time_scale_sigma(release, params))
 
 
 def _height_flight(disc, release, wind, trajectory, path: DronePath, ground_map: Any, params: dict, throw: Throw,
