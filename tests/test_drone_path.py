@@ -418,6 +418,56 @@ def test_release_from_shape_fits_the_nuisances_of_a_wrong_release():
     with pytest.raises(ValueError, match="ShapeNuisance.z"):
         ShapeNuisance(xy=change[:, :2, None], z=change[:-1, 2:])
 
+def test_release_from_shape_time_scale_prior_steadies_the_heading():
+    # a fast hyzer flight (sample_102/02's kind) with nose, roll and both wind components as
+    # nuisances: left free, the time scale trades with them and the heading through the
+    # curvature (run faster, the shape turns more in the window). Its prior from the measured
+    # speed (0.75 %) makes the heading steadier over noise draws, and its sigma stays honest
+    from dataclasses import replace
+
+    rng = np.random.default_rng(3)
+    disc, wind = load_disc("cd5"), Wind.from_degrees(6.0, -120.0)
+    true_release = ReleaseParameters.from_degrees(speed=25.0, spin=126.0, pitch=2.0, roll=21.0, nose=2.3, yaw=16.5)
+    truth = simulate(disc, true_release, wind)
+    shape_release = replace(true_release, yaw=math.radians(15.0))
+    flight = simulate(disc, shape_release, wind)
+
+    def change(release_step, wind_step=(0.0, 0.0)):
+        ends = []
+        for sign in (1.0, -1.0):
+            moved = replace(shape_release, **{k: getattr(shape_release, k) + sign * v for k, v in release_step.items()})
+            vector = wind.speed * np.array([math.cos(wind.direction), math.sin(wind.direction)]) + sign * np.array(wind_step)
+            gust = replace(wind, speed=float(np.hypot(*vector)), direction=float(math.atan2(vector[1], vector[0])))
+            f = simulate(disc, moved, gust)
+            ends.append(np.column_stack([np.interp(flight.t, f.t, f.position[:, c]) for c in range(3)]))
+        return (ends[0] - ends[1]) / 2
+
+    columns = np.stack([change({"nose": math.radians(2.4)}), change({"roll": math.radians(2.7)}),
+                        change({}, (1.0, 0.0)), change({}, (0.0, 1.0))], axis=2)
+    shape = (flight.t, flight.position[:, :2], shape_release.yaw)
+    speed = 25.0 * math.cos(math.radians(2.0))
+    errors = {0.0: [], 0.0075: []}
+    for _ in range(30):
+        t, xy = _early_track(truth, 4.2, rng, noise=0.035)
+        for time_scale_sigma, out in errors.items():
+            nuisance = ShapeNuisance(xy=columns[:, :2], z=columns[:, 2], names=("nose", "roll", "wind_x", "wind_y"),
+                                     time_scale_sigma=time_scale_sigma)
+            _, _, heading, heading_unc, fitted_speed = release_from_shape(
+                t, xy, np.zeros(2), shape, window=0.8, nuisance=nuisance, offset_sigma=0.05,
+                time_scale_sigma=nuisance.time_scale_sigma)
+            out.append((math.degrees(heading) - 16.5, math.degrees(heading_unc), fitted_speed / speed - 1.0))
+    free, prior = np.array(errors[0.0]), np.array(errors[0.0075])
+    rms = {name: float(np.sqrt(np.mean(e[:, 0] ** 2))) for name, e in (("free", free), ("prior", prior))}
+    assert rms["prior"] < 0.9 * rms["free"]
+    assert float(np.std(prior[:, 2])) < 0.7 * float(np.std(free[:, 2]))
+    assert 0.5 < float(np.std(prior[:, 0])) / prior[:, 1].mean() < 2.0
+    assert prior[:, 1].mean() < free[:, 1].mean()
+    with pytest.raises(ValueError, match="time_scale_sigma"):
+        release_from_shape(t, xy, np.zeros(2), shape, time_scale_sigma=float("nan"))
+    with pytest.raises(ValueError, match="ShapeNuisance.time_scale_sigma"):
+        ShapeNuisance(xy=columns[:, :2], time_scale_sigma=-0.01)
+
+
 def _seen_from_the_drone(truth, release_time: float, drone_xy=(38.0, 1.0)):
     """A :class:`DronePath` of exact pixels of ``truth`` seen by a hovering drone 100 m up
     (30 fps from 0.1 s after release to the landing; not yet mapped) and its ground map."""

@@ -208,7 +208,9 @@ def test_shape_release_fills_a_missing_spin_and_nuisances_follow_the_release():
     # per 1 sigma of nose, roll and the two wind components
     from types import SimpleNamespace
 
-    from trackkit.pipeline import _NOMINAL_SPIN_PER_SPEED, _Parameter, _shape_nuisance, _shape_release
+    from dataclasses import replace
+
+    from trackkit.pipeline import _NOMINAL_SPIN_PER_SPEED, _STUDY_INTERVALS, _Parameter, _shape_nuisance, _shape_release
 
     measured = {"speed_mps": 22.0, "pitch_deg": 11.0, "roll_deg": 12.0, "nose_deg": 1.0, "yaw_deg": float("nan"),
                 "spin_radps": float("nan")}
@@ -233,6 +235,14 @@ def test_shape_release_fills_a_missing_spin_and_nuisances_follow_the_release():
     moved = np.linalg.norm(nuisance.xy[early][-1], axis=0)
     assert np.all(moved > 0.005) and np.all(moved < 2.0)
     assert np.allclose(nuisance.xy[0], 0.0, atol=1e-9)
+    # the heading fit's time scale is the speed ratio: its prior is the horizontal speed's
+    # relative sigma (speed 1.5 of 22 m/s, pitch 1.5 deg at 11 deg), the study's interval when missing
+    assert nuisance.time_scale_sigma == pytest.approx(math.hypot(1.5 / 22.0, math.tan(math.radians(11.0))
+                                                                 * math.radians(1.5)))
+    unmeasured = dict(params, speed_mps=_Parameter(22.0, float("nan")), pitch_deg=_Parameter(0.0, 1.5))
+    flat = replace(release, pitch=0.0)
+    assert _shape_nuisance(disc, flat, wind, simulate(disc, flat, wind), unmeasured, throw).time_scale_sigma \
+        == pytest.approx(_STUDY_INTERVALS["speed_mps"] / 22.0)
 
 
 def test_drone_heading_uncertainty_covers_the_landing_time_stretch():
