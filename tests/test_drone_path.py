@@ -466,6 +466,8 @@ def test_release_from_shape_time_scale_prior_steadies_the_heading():
         release_from_shape(t, xy, np.zeros(2), shape, time_scale_sigma=float("nan"))
     with pytest.raises(ValueError, match="ShapeNuisance.time_scale_sigma"):
         ShapeNuisance(xy=columns[:, :2], time_scale_sigma=-0.01)
+    with pytest.raises(ValueError, match="shape_time_scale_floor"):
+        DroneTrackSettings(shape_time_scale_floor=-0.01)
 
 
 def _seen_from_the_drone(truth, release_time: float, drone_xy=(38.0, 1.0)):

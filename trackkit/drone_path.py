@@ -225,6 +225,9 @@ class DroneTrackSettings:
                 raise ValueError(f"DroneTrackSettings.{name}: expected a positive number, got {value!r}")
         if self.smooth_window < 1 or self.smooth_window % 2 == 0:
             raise ValueError(f"DroneTrackSettings.smooth_window: expected an odd number >= 1, got {self.smooth_window}")
+        floor = self.shape_time_scale_floor
+        if not (isinstance(floor, (int, float)) and math.isfinite(floor) and floor >= 0):
+            raise ValueError(f"DroneTrackSettings.shape_time_scale_floor: expected a non-negative number, got {floor!r}")
 
 
 @dataclass(frozen=True, eq=False)
