@@ -714,7 +714,8 @@ def _time_scale_sigma(release, params: dict) -> float:
     scale the drone heading fit aligns the simulated flight with
     (:attr:`trackkit.drone_path.ShapeNuisance.time_scale_sigma`)."""
     def sigma(column):
-        unc = params[column].uncertainty
+        # a caller that fits only some parameters need not carry the others: their intervals
+        unc = params[column].uncertainty if column in params else float("nan")
         value = unc if np.isfinite(unc) and unc > 0 else _STUDY_INTERVALS[column]
         return math.radians(value) if column.endswith("_deg") else float(value)
 
