@@ -62,44 +62,34 @@ FIT_WINDOW = 0.15
 #: scaled by their reduced chi-square; factors well above 2 (pitch, roll, spin) measure model
 #: errors the covariances do not carry.
 #:
-#: Rule (``bench_release.py --no-render --calibrate 45 --measured /tmp/cov/measured``, which prints
-#: these values under "constants"): training renders only, seeds never benchmarked: train_501..508
-#: (4 sample-size throws each: right backhand 501, 502, 505, 507; left forehand 503; right
-#: forehand 504, 508; left backhand 506) and train_601, train_602 (2 and 3 throws at the real
-#: cameras' 2704x1520), 37 throws, 35 with spin. A session shares one disc, colour, scene and
-#: camera set, so its throws share an offset, and a fit on all training throws covers them
-#: better than a new session's: (1) per footage size the 95th percentile of |error| /
-#: hypot(sigma, floor), the larger size's kept, never below 1.645, with the floor (never below
-#: the training sessions' RMS offset) giving the narrowest median uncertainty
-#: (``_floor_and_factor``); (2) the same fit leaving each training session out in turn gives the
-#: held-out session's throws their uncertainties; (3) the floor is widened in quadrature and the
-#: factor multiplied (k >= 1) by the cheapest amounts that cover >= 95 % of the held-out throws
-#: in each footage size, and the fit on all sessions widened alike (``_held_out_widening``).
-#: Held out of session the unwidened fit covered only speed 0.81, pitch 0.88, roll 0.91, yaw
-#: 0.94, spin 0.93 of the sample-size throws and pitch, nose, yaw 0.8 of the 5 real-size ones
-#: (this run, with the search pass's early stop: pipeline revision 15): hence k = speed 1.196,
-#: spin 1.268; pitch, nose, roll, yaw widen the floor (k 1.001-1.011). See docs/estimators.md
-#: ("Coverage held out of session").
+#: Rule (``bench_release.py --no-render --calibrate 69 --measured /tmp/cov/measured``, which prints
+#: these values under "constants"): training renders only, seeds never benchmarked: train_501..516
+#: (4 sample-size throws each; right backhand, left and right forehand, left backhand) and
+#: train_601, train_602 (2 and 3 throws at the real cameras' 2704x1520; a third, 603, was not
+#: rendered in time). A session shares one disc,
+#: colour, scene and camera set, so its throws share an offset, and the unit a new measurement
+#: resembles is a session: the floor and factor are the narrowest (smallest median uncertainty)
+#: that cover *every* throw of every training session (``_session_rule``). By the split-conformal
+#: argument at the session level, a new session exchangeable with the S training sessions then
+#: has all its throws covered with probability >= S / (S + 1), each throw at least as often.
+#: Earlier rules (a 95th percentile of the training ratios; session 5: widened to cover 95 % of
+#: leave-one-session-out throws) covered only 0.6-0.85 of some benchmark groups' pitch, yaw and
+#: spin. See docs/estimators.md ("Coverage of every training session").
 COVERAGE_FACTORS = {
-    "speed_mps": 2.54,
-    "pitch_deg": 2.408,
-    "nose_deg": 1.647,
-    "roll_deg": 2.673,
-    "yaw_deg": 1.647,
-    "spin_radps": 3.92,
-    "spin_frames_per_rev": 3.895,
+    "speed_mps": 3.55,
+    "pitch_deg": 5.999,
+    "nose_deg": 2.852,
+    "roll_deg": 5.17,
+    "yaw_deg": 3.927,
+    "spin_radps": 4.122,
+    "spin_frames_per_rev": 4.014,
 }
 #: Model error (1-sigma, CSV units) added in quadrature to a fit's sigma before the coverage
-#: factor: the error the fits' covariances do not carry (on the training throws the
-#: multi-camera speed sigmas are 0.04-0.12 m/s against errors up to 0.38 m/s; nose carries the
-#: ground camera's silhouette bias), and the part of it a session shares. Calibrated with the
-#: factor by the rule above: the all-session fit (speed 0.062 m/s, pitch 0.048 deg, nose 0.977
-#: deg, roll 0.506 deg (the training sessions' RMS offset, its lower bound), yaw 0.060 deg)
-#: widened in quadrature by the held-out sessions' need (pitch 0.048, nose 0.707, roll 0.283, yaw
-#: 0.038 deg; speed none: its factor widening was cheaper). None for the spin (its floor would
-#: be relative).
-MODEL_ERROR_FLOORS = {"speed_mps": 0.0621, "pitch_deg": 0.0681, "nose_deg": 1.2063, "roll_deg": 0.5799,
-                      "yaw_deg": 0.0709}
+#: factor: the error the fits' covariances do not carry (the speed's shading bias; nose carries
+#: the ground camera's silhouette bias), calibrated with the factor by the rule above (69
+#: training throws of 18 sessions, session 6). Pitch, roll and yaw came out narrowest with no
+#: floor (all factor); none for the spin (its floor would be relative).
+MODEL_ERROR_FLOORS = {"speed_mps": 0.059, "nose_deg": 0.5109}
 
 
 @dataclass(frozen=True)
