@@ -1868,6 +1868,40 @@ def _mixed_soft_l1(n_robust: int, scale: float) -> Callable[[np.ndarray], np.nda
     return loss
 
 
+def _robust_refit(residual: Callable, data_residual: Callable, x0: np.ndarray, bounds: tuple, x_scale: np.ndarray, *,
+                  n_data: int, robust_scale: float, min_sigma: float, dof_params: int,
+                  rounds: int) -> tuple[np.ndarray, float]:
+    """Bounded soft-L1 least squares with the data's sigma re-estimated from its residuals.
+
+    ``residual(params, sigma)`` is the data (its first `n_data` entries, in units of `sigma`)
+    followed by the priors; ``data_residual(params)`` the data in m. Each round fits with the
+    data soft-L1 weighted beyond `robust_scale` m (:func:`_mixed_soft_l1`), then sets sigma to
+    the data's rms over ``size - dof_params`` degrees of freedom (at least `min_sigma`); at most
+    `rounds` rounds, fewer once sigma changes by <= 10 %.
+
+    Returns
+    -------
+    params : ndarray
+        The last fit's parameters.
+    sigma : float
+        The data's sigma from them, m.
+    """
+    from scipy.optimize import least_squares
+
+    lower, upper = bounds
+    sigma = min_sigma
+    for _ in range(rounds):
+        fit = least_squares(residual, x0, args=(sigma,), bounds=(lower, upper),
+                            loss=_mixed_soft_l1(n_data, robust_scale / sigma), x_scale=x_scale)
+        r = data_residual(fit.x)
+        new_sigma = max(math.sqrt(float(r @ r) / max(r.size - dof_params, 1)), min_sigma)
+        x0, converged = fit.x, abs(new_sigma - sigma) <= 0.1 * sigma
+        sigma = new_sigma
+        if converged:
+            break
+    return x0, sigma
+
+
 def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, shape: FlightShape, *,
                        window: float = 1.2, max_gap: float = 0.6, min_sigma: float = 0.02,
                        start: tuple[float, float] | None = None, nuisance: ShapeNuisance | None = None,
@@ -1938,8 +1972,6 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
     ValueError
         Fewer than 4 valid points, or a malformed ``shape``, ``nuisance`` or ``parallax``.
     """
-    from scipy.optimize import least_squares
-
     t_model, xy_model, heading_model = shape
     t_model = np.asarray(t_model, dtype=np.float64)
     xy_model = np.asarray(xy_model, dtype=np.float64)[:, :2]
@@ -2016,19 +2048,10 @@ def release_from_shape(t: np.ndarray, xy: np.ndarray, release_xy: np.ndarray, sh
     x0 = np.clip(x0, lower + 1e-9, upper - 1e-9)
     n_data = 2 * len(tt)
     x_scale = np.concatenate([[0.01, 0.01, 0.02], np.ones(n_nuisance)])
-    sigma = min_sigma
-    for _ in range(2 if n_nuisance else 1):
-        # soft-L1 beyond 0.1 m of the data (compression ghosts, a stray detection), as a scale in
-        # units of the current sigma
-        fit = least_squares(residual, x0, args=(sigma,), bounds=(lower, upper),
-                            loss=_mixed_soft_l1(n_data, 0.1 / sigma), x_scale=x_scale)
-        r = data_residual(fit.x)
-        dof = max(r.size - 3, 1)
-        new_sigma = max(math.sqrt(float(r @ r) / dof), min_sigma)
-        x0, converged = fit.x, abs(new_sigma - sigma) <= 0.1 * sigma
-        sigma = new_sigma
-        if converged:
-            break
+    # soft-L1 beyond 0.1 m of the data (compression ghosts, a stray detection)
+    x0, sigma = _robust_refit(residual, data_residual, x0, (lower, upper), x_scale, n_data=n_data,
+                              robust_scale=0.1, min_sigma=min_sigma, dof_params=3,
+                              rounds=2 if n_nuisance else 1)
     # the plain (not robust-weighted) Jacobian, by central differences
     steps = np.full(3 + n_nuisance, 1e-5)
     J = np.column_stack([(residual(x0 + e, sigma) - residual(x0 - e, sigma)) / (2 * e[i])
@@ -2206,8 +2229,6 @@ def fit_flight_nuisance(t: np.ndarray, xy: np.ndarray, heights: np.ndarray, para
     ValueError
         Fewer than 8 valid detections, or malformed inputs.
     """
-    from scipy.optimize import least_squares
-
     t_model, position = np.asarray(flight[0], dtype=np.float64), np.asarray(flight[1], dtype=np.float64)
     if t_model.ndim != 1 or position.shape != (len(t_model), 3) or np.any(np.diff(t_model) <= 0):
         raise ValueError(f"flight: expected increasing times (M,) and positions (M, 3), got {t_model.shape} and "
@@ -2256,17 +2277,8 @@ def fit_flight_nuisance(t: np.ndarray, xy: np.ndarray, heights: np.ndarray, para
     upper = np.concatenate([[math.pi / 18, math.log(1.4)], bound - offset])
     x0 = np.clip(np.zeros(2 + n), lower + 1e-9, upper - 1e-9)
     x_scale = np.concatenate([[0.01, 0.02], np.ones(n)])
-    n_data = 2 * len(t)
-    sigma = min_sigma
-    for _ in range(3):
-        fit = least_squares(residual, x0, args=(sigma,), bounds=(lower, upper),
-                            loss=_mixed_soft_l1(n_data, robust_scale / sigma), x_scale=x_scale)
-        r = residual_data(fit.x)
-        new_sigma = max(math.sqrt(float(r @ r) / max(r.size - 2 - n, 1)), min_sigma)
-        x0, converged = fit.x, abs(new_sigma - sigma) <= 0.1 * sigma
-        sigma = new_sigma
-        if converged:
-            break
+    x0, _ = _robust_refit(residual, residual_data, x0, (lower, upper), x_scale, n_data=2 * len(t),
+                          robust_scale=robust_scale, min_sigma=min_sigma, dof_params=2 + n, rounds=3)
     return x0[2:].copy(), float(np.exp(x0[1]))
 
 

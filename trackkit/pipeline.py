@@ -688,47 +688,47 @@ _HEIGHT_FIT_ROUNDS = 3
 _LANDING_TIME_SIGMA = 0.05
 
 
+def _parameter_sigma(params: dict, column: str) -> float:
+    """1 sigma of the measured parameter ``column`` (rad for angles, else CSV units): its measured
+    uncertainty, the study's interval when not measured (or not among ``params``: a caller that
+    fits only some parameters need not carry the others)."""
+    unc = params[column].uncertainty if column in params else float("nan")
+    value = unc if np.isfinite(unc) and unc > 0 else _STUDY_INTERVALS[column]
+    return math.radians(value) if column.endswith("_deg") else float(value)
+
+
 def _nuisance_sigmas(wind, params: dict, throw: Throw, names: Sequence[str] = _SHAPE_NUISANCES) -> np.ndarray:
     """1 sigma of each nuisance in ``names`` (angles in rad, speeds in m/s).
 
     The sigmas of the release parameters are their measured uncertainties (the study's
-    intervals when not measured) and, for each wind component, the session's wind speed
-    uncertainty or its direction uncertainty times the speed, whichever is larger: a throw's gust
-    turns the wind as well as changing its speed (the renderer's gusts turn it by up to 15 deg,
-    far more than the default 2 deg direction uncertainty says).
+    intervals when not measured, :func:`_parameter_sigma`) and, for each wind component, the
+    session's wind speed uncertainty or its direction uncertainty times the speed, whichever is
+    larger: a throw's gust turns the wind as well as changing its speed (the renderer's gusts
+    turn it by up to 15 deg, far more than the default 2 deg direction uncertainty says).
     """
-    def sigma(column):
-        unc = params[column].uncertainty
-        value = unc if np.isfinite(unc) and unc > 0 else _STUDY_INTERVALS[column]
-        return math.radians(value) if column.endswith("_deg") else float(value)
-
     speed_unc, direction_unc = throw.wind_unc
     wind_sigma = max(float(speed_unc), wind.speed * float(direction_unc))
-    columns = {"nose": "nose_deg", "roll": "roll_deg", "pitch": "pitch_deg", "speed": "speed_mps"}
-    return np.array([wind_sigma if name.startswith("wind_") else sigma(columns[name]) for name in names])
+    columns = {"nose": "nose_deg", "roll": "roll_deg"}
+    return np.array([wind_sigma if name.startswith("wind_") else _parameter_sigma(params, columns[name])
+                     for name in names])
 
 
 def _time_scale_sigma(release, params: dict) -> float:
     """Relative 1 sigma of ``release``'s horizontal speed, ``speed cos(pitch)``, from the measured
-    speed's and pitch's uncertainties (the study's intervals when missing): the prior of the time
-    scale the drone heading fit aligns the simulated flight with
+    speed's and pitch's uncertainties (:func:`_parameter_sigma`): the prior of the time scale the
+    drone heading fit aligns the simulated flight with
     (:attr:`trackkit.drone_path.ShapeNuisance.time_scale_sigma`)."""
-    def sigma(column):
-        # a caller that fits only some parameters need not carry the others: their intervals
-        unc = params[column].uncertainty if column in params else float("nan")
-        value = unc if np.isfinite(unc) and unc > 0 else _STUDY_INTERVALS[column]
-        return math.radians(value) if column.endswith("_deg") else float(value)
-
-    speed = sigma("speed_mps") / max(float(release.speed), 1.0)
-    pitch = abs(math.tan(float(release.pitch))) * sigma("pitch_deg")
+    speed = _parameter_sigma(params, "speed_mps") / max(float(release.speed), 1.0)
+    pitch = abs(math.tan(float(release.pitch))) * _parameter_sigma(params, "pitch_deg")
     return float(math.hypot(speed, pitch))
 
 
 def _with_nuisance(release, wind, sigmas: np.ndarray, theta: np.ndarray, names: Sequence[str] = _SHAPE_NUISANCES):
-    """(release, wind) with the nuisances ``names`` moved by ``theta`` (in units of ``sigmas``)."""
+    """(release, wind) with the nuisances ``names`` (release attributes, ``wind_x``, ``wind_y``)
+    moved by ``theta`` (in units of ``sigmas``)."""
     step = dict(zip(names, np.asarray(theta, dtype=float) * sigmas))
-    moved = replace(release, **{name: getattr(release, name) + float(step[name])
-                                for name in ("nose", "roll", "pitch", "speed") if step.get(name, 0.0)})
+    moved = replace(release, **{name: getattr(release, name) + float(value)
+                                for name, value in step.items() if not name.startswith("wind_") and value})
     dv = np.array([step.get("wind_x", 0.0), step.get("wind_y", 0.0)])
     if not dv.any():
         return moved, wind

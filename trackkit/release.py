@@ -66,10 +66,10 @@ FIT_WINDOW = 0.15
 #: these values under "constants"): training renders only, seeds never benchmarked: train_501..516
 #: (4 sample-size throws each; right backhand, left and right forehand, left backhand) and
 #: train_601, train_602 (2 and 3 throws at the real cameras' 2704x1520; a third, 603, was not
-#: rendered in time). A session shares one disc,
-#: colour, scene and camera set, so its throws share an offset, and the unit a new measurement
-#: resembles is a session: the floor and factor are the narrowest (smallest median uncertainty)
-#: that cover *every* throw of every training session (``_session_rule``). By the split-conformal
+#: rendered in time). A session shares one disc, colour, scene and camera set, so its throws
+#: share an offset, and the unit a new measurement resembles is a session: the floor and factor
+#: are the narrowest (smallest median uncertainty) that cover *every* throw of every training
+#: session (``_session_rule``). By the split-conformal
 #: argument at the session level, a new session exchangeable with the S training sessions then
 #: has all its throws covered with probability >= S / (S + 1), each throw at least as often.
 #: Earlier rules (a 95th percentile of the training ratios; session 5: widened to cover 95 % of
