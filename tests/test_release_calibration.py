@@ -66,8 +66,18 @@ def test_held_out_diagnostics_per_footage_size():
                                        np.r_[sessions, 100 + sessions_full].astype(str))
     ratio_full = np.abs(err_full) / np.hypot(sigma_full, rule["floor"])
     assert np.all(rule["factor"] >= ratio_full), (rule, ratio_full)
-    assert set(rule["held_out_coverage"]) == {"full", "sample"}
-    assert 0.0 <= rule["held_out_sessions_covered"] <= 1.0
+    # the held-out figures are those of the rule refitted without each session in turn
+    all_err, all_sigma = np.abs(np.r_[err, err_full]), np.r_[sigma, sigma_full]
+    names = np.r_[sessions, 100 + sessions_full]
+    covered, whole = np.zeros(all_err.size, bool), []
+    for name in np.unique(names):
+        held = names == name
+        floor, factor = bench_release._cover_every_throw(all_err[~held], all_sigma[~held])
+        covered[held] = all_err[held] <= factor * np.hypot(all_sigma[held], floor)
+        whole.append(covered[held].all())
+    assert rule["held_out_coverage"] == {"full": round(float(covered[groups == "full"].mean()), 3),
+                                         "sample": round(float(covered[groups == "sample"].mean()), 3)}
+    assert rule["held_out_sessions_covered"] == round(float(np.mean(whole)), 3)
 
 
 def test_relative_spin_has_no_floor():
