@@ -2340,6 +2340,10 @@ class ReviewCopyRequest:
     crf : int
     preset : str
         SVT-AV1 settings (as :class:`trackkit.video.VideoWriter`).
+    encoder : trackkit.review_encoder.ReviewEncoder, optional
+        Encodes the copy in its process once the pass knows the stretch (the pass returns
+        without waiting: :attr:`DroneClipResult.review_job`); None: encoded in the pass's thread
+        before it returns.
     """
 
     path: Path
@@ -2348,6 +2352,7 @@ class ReviewCopyRequest:
     tail: float = 1.0
     crf: int = 38
     preset: str = "13"
+    encoder: Any = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -2362,15 +2367,19 @@ class DroneClipResult:
     path : DronePath or None
         None when the ground map failed (``ground.reason`` says why).
     review_copy : pathlib.Path or None
-        The AV1 copy, when one was asked for and the disc was found.
+        The AV1 copy, when one was asked for, the disc was found and the pass encoded it itself.
     frames_decoded : int
         Frames the single pass decoded (frame 0 included).
+    review_job : concurrent.futures.Future or None
+        Of the copy's path, when the request's encoder encodes it (its ``result()`` raises
+        the encoder's error).
     """
 
     ground: Any
     path: DronePath | None
     review_copy: Path | None = None
     frames_decoded: int = 0
+    review_job: Any = None
 
 
 class _GrowingGroundMap:
@@ -2669,11 +2678,14 @@ def _drone_pass(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any, h
     ground = _replace(ground0, ground_map=ground_map, registration=registration,
                       warnings=tuple(ground0.warnings) + tuple(warnings))
     path = tracker.finish(ground_map, None) if tracker is not None else None
-    copy_path = None
+    copy_path = copy_job = None
     if copy_frames is not None and copy_from is not None:
         copy_frames.keep(copy_from, math.inf if copy_until is None else copy_until)
-        if len(copy_frames):
+        if len(copy_frames) and review_copy.encoder is not None:
+            copy_job = review_copy.encoder.write(copy_frames, review_copy.path, crf=review_copy.crf,
+                                                 preset=review_copy.preset)
+        elif len(copy_frames):
             copy_frames.write(review_copy.path, crf=review_copy.crf, preset=review_copy.preset)
             copy_path = Path(review_copy.path)
     logger.info("%s: single pass decoded %d of %d frames", label, decoded, count)
-    return DroneClipResult(ground, path, copy_path, decoded)
+    return DroneClipResult(ground, path, copy_path, decoded, copy_job)

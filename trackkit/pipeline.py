@@ -416,12 +416,13 @@ def _measure_release(session: Session, throw: Throw, cameras: dict, calibration_
 
 
 def _drone_path(session: Session, throw: Throw, cameras: dict, extras: dict, release_xy, settings: ProcessSettings,
-                notes: list[str], review_copy: Path | None = None) -> tuple[DronePath | None, Any, str, Path | None]:
-    """(DronePath or None, ground map result or None, why not, teed review copy or None).
+                notes: list[str], review_copy: Path | None = None) -> tuple[DronePath | None, Any, str, Any]:
+    """(DronePath or None, ground map result or None, why not, teed review copy's Future or None).
 
     One decoding pass of the drone clip (:func:`trackkit.drone_path.track_drone_clip`): the
     ground control in frame 0, the registration and the tracking on the same decoded frames,
-    and, with ``review_copy``, the recording's AV1 copy encoded from them.
+    and, with ``review_copy``, the recording's AV1 copy encoded from them by the review encoder
+    process (a Future of its path).
     """
     video = throw.videos.get("drone")
     if video is None:
@@ -443,9 +444,12 @@ def _drone_path(session: Session, throw: Throw, cameras: dict, extras: dict, rel
         recording = RecordingSettings()
         # the copy starts before the first detection by the recording's margin plus the largest
         # gap the release may have before it, and ends the recording's margin after the landing
+        from trackkit.review_encoder import shared_encoder
+
         request = ReviewCopyRequest(review_copy, max_width=recording.drone_max_width,
                                     lead=recording.drone_margin[0] + settings.drone.max_release_gap,
-                                    tail=recording.drone_margin[1], crf=recording.crf, preset=recording.preset)
+                                    tail=recording.drone_margin[1], crf=recording.crf, preset=recording.preset,
+                                    encoder=shared_encoder(recording.jobs))
 
     def run(points):
         return track_drone_clip(video, points, camera=camera, height=height, release_xy=release_xy,
@@ -473,8 +477,8 @@ def _drone_path(session: Session, throw: Throw, cameras: dict, extras: dict, rel
     path = clip.path
     if path is None or not path.ok:
         why = "no path" if path is None else f"{path.status}: {path.message}"
-        return None, ground, f"drone path: {why}", clip.review_copy
-    return path, ground, "", clip.review_copy
+        return None, ground, f"drone path: {why}", clip.review_job or clip.review_copy
+    return path, ground, "", clip.review_job or clip.review_copy
 
 
 def _timed(function, *args, **kwargs) -> tuple[Any, float]:
@@ -489,18 +493,21 @@ class _NearReviewCopies:
     A copy holds ``RecordingSettings.near_copy_window`` around its camera's measured release, or
     the video's start when the release is unknown. It is encoded from the frames the release's
     search pass teed into :attr:`collectors` (a :class:`trackkit.video.ReviewFrames` per camera:
-    no second decode) where they cover that stretch, else transcoded from the video, in
-    background threads (PyAV and SVT-AV1 release the GIL) while the throw goes on. (Starting
-    each copy from the first motion fit's release time, while the attitude and spin fits run,
-    was not faster: 0.1-0.2 s slower on two sample_102 throws, within the runs' spread.)
+    no second decode) where they cover that stretch, else transcoded from the video, by the
+    process's review encoder (:func:`trackkit.review_encoder.shared_encoder`: a spawned process,
+    outside this process's GIL) while the throw goes on. (Starting each copy from the first
+    motion fit's release time, while the attitude and spin fits run, was not faster: 0.1-0.2 s
+    slower on two sample_102 throws, within the runs' spread.)
     """
 
     def __init__(self, throw: Throw, folder: Path) -> None:
         from trackkit.recording import RecordingSettings
+        from trackkit.review_encoder import shared_encoder
         from trackkit.video import ReviewFrames, VideoError
 
         self.throw, self.folder = throw, folder
         self.settings = RecordingSettings()
+        self.encoder = shared_encoder(self.settings.jobs)
         self.collectors: dict = {}
         for role in NEAR_ROLES:
             video = throw.videos.get(role)
@@ -511,8 +518,6 @@ class _NearReviewCopies:
             except (VideoError, OSError) as exc:  # the release pass reports the video's problem
                 logger.debug("throw %s: no review frames for %s: %s", throw.id, role, exc)
         self.jobs: dict[str, futures.Future] = {}
-        self._pool = futures.ThreadPoolExecutor(max_workers=self.settings.jobs,
-                                                thread_name_prefix=f"review-copy-{throw.id}")
 
     def _start(self, role: str, release_time: float) -> None:
         """Encode ``role``'s copy around ``release_time`` (s, its clock; NaN: unknown)."""
@@ -521,7 +526,16 @@ class _NearReviewCopies:
             return
         start, stop = self.settings.near_copy_window(release_time)
         self.folder.mkdir(parents=True, exist_ok=True)
-        self.jobs[role] = self._pool.submit(self._make, role, video, start, stop)
+        target = self.folder / f"{self.throw.id}_{role}_review.mp4"
+        frames = self.collectors.pop(role, None)
+        settings = self.settings
+        if frames is not None and frames.covers(0.0 if start is None else start, stop):
+            self.jobs[role] = self.encoder.write(frames, target, start=start, stop=stop, codec="av1",
+                                                 crf=settings.crf, preset=settings.preset)
+        else:
+            self.jobs[role] = self.encoder.transcode(video, target, max_width=settings.near_max_width, codec="av1",
+                                                     start=start, stop=stop, crf=settings.crf,
+                                                     preset=settings.preset, strict=False)
 
     def start_all(self, measurement) -> None:
         """Start every camera's copy: around its measured release where there is one, else (a
@@ -532,36 +546,29 @@ class _NearReviewCopies:
             release = float(getattr(track, "release_time", math.nan)) if track is not None else math.nan
             if math.isfinite(release) or role in self.collectors:
                 self._start(role, release)
-
-    def _make(self, role: str, video: Path, start: float | None, stop: float) -> Path:
-        from trackkit.video import transcode_review_copy
-
-        target = self.folder / f"{self.throw.id}_{role}_review.mp4"
-        frames = self.collectors.get(role)
-        settings = self.settings
-        if frames is not None and frames.covers(0.0 if start is None else start, stop):
-            frames.write(target, start=start, stop=stop, codec="av1", crf=settings.crf, preset=settings.preset)
-        else:
-            transcode_review_copy(video, target, max_width=settings.near_max_width, codec="av1", start=start,
-                                  stop=stop, crf=settings.crf, preset=settings.preset, strict=False)
-        return target
+        self.collectors = {}  # the encoder has its own copy of the pictures
 
     def results(self) -> dict[str, Path]:
         """Wait for the copies; {role: copy}. A failed copy is logged and left out (the
         recording then makes its own or says why not)."""
         copies = {}
         for role, job in self.jobs.items():
-            try:
-                copies[role] = job.result()
-            except (ValueError, OSError) as exc:
-                logger.warning("throw %s: %s review copy failed: %s", self.throw.id, role, exc)
-        self.close()
+            copy = _review_copy(self.throw.id, role, job)
+            if copy is not None:
+                copies[role] = copy
+        self.collectors = {}
         return copies
 
-    def close(self) -> None:
-        """Stop the encoding threads (once the started copies are done) and free the kept frames."""
-        self._pool.shutdown(wait=True)
-        self.collectors = {}
+
+def _review_copy(throw_id: str, role: str, job) -> Path | None:
+    """The copy a review encoder request made (waiting for it), or None, logged, if it failed:
+    a bad copy or a failed encoder process loses that copy only (the recording then transcodes
+    the camera itself or says why not)."""
+    try:
+        return job.result() if isinstance(job, futures.Future) else job
+    except (ValueError, OSError) as exc:  # trackkit.review_encoder.EncoderError is an OSError
+        logger.warning("throw %s: %s review copy failed: %s", throw_id, role, exc)
+        return None
 
 
 def _tracker_path(throw: Throw, release_xy) -> tuple[pd.DataFrame | None, float, float, float, str]:
@@ -1199,7 +1206,10 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
     # ---- the throw's recording
     if settings.recording:
         clock = time.perf_counter()
-        copies = {"drone": drone_copy} if drone_copy is not None else {}
+        copies = {}
+        drone_copy = _review_copy(throw.id, "drone", drone_copy) if drone_copy is not None else None
+        if drone_copy is not None:
+            copies["drone"] = drone_copy
         copies.update(near_copies.results())
         timings["review_copies_wait_s"] = time.perf_counter() - clock
         recording = _write_throw_recording(context, throw, session, cameras, measurement, path, drone_reason, ground,
@@ -1497,6 +1507,14 @@ def process_session(session_dir: str | Path, out_dir: str | Path, *, throws: Seq
             results[throw.id] = cached
         else:
             todo.append((session.throws.index(throw), throw))
+
+    if settings.recording and todo and not (settings.jobs > 1 and len(todo) > 1):
+        # the review-copy encoder process starts now, while the interpreter it spawns imports
+        # (a --jobs worker starts its own at its first throw)
+        from trackkit.recording import RecordingSettings
+        from trackkit.review_encoder import shared_encoder
+
+        shared_encoder(RecordingSettings().jobs)
 
     from tqdm import tqdm
 

@@ -100,6 +100,7 @@ __all__ = [
     "probe",
     "read_frames",
     "read_timestamps",
+    "encode_review_pictures",
     "review_copy_writer",
     "transcode_review_copy",
 ]
@@ -1530,20 +1531,80 @@ class ReviewFrames:
         ValueError
             No kept frame lies in the stretch (naming `dst` and the source).
         """
+        pts, pictures = self.select(dst, start=start, stop=stop)
+        return encode_review_pictures(self.info, dst, pictures, pts, max_width=self.size[0], codec=codec, crf=crf,
+                                      preset=preset)
+
+    def select(self, dst: PathLike, *, start: float | None = None,
+               stop: float | None = None) -> tuple[list[Fraction], list]:
+        """The kept frames with ``start <= pts < stop`` and their copy's timestamps.
+
+        Parameters
+        ----------
+        dst : str or os.PathLike
+            The copy they are for (named in the error).
+        start, stop : float, optional
+            Stretch, s on the source's clock (default: every kept frame).
+
+        Returns
+        -------
+        pts : list of fractions.Fraction
+            Each frame's time in the copy, s: its source media time, tick for tick.
+        pictures : list of ndarray (3 * H / 2, W) uint8 I420 or av.VideoFrame yuv420p
+            At the copy's size (:attr:`size`).
+
+        Raises
+        ------
+        ValueError
+            No kept frame lies in the stretch (naming `dst` and the source).
+        """
         lo = -math.inf if start is None else float(start)
         hi = math.inf if stop is None else float(stop)
         half_tick = 0.5 * float(self.info.time_base)
         chosen = [(t, p) for t, p in zip(self._pts, self._pictures) if lo - half_tick <= t < hi - half_tick]
         if not chosen:
             raise ValueError(f"{dst}: no kept frame of {self.info.path} lies in {lo:.4f}..{hi:.4f} s")
-        writer, origin = review_copy_writer(self.info, dst, max_width=self.size[0], codec=codec, crf=crf,
-                                            preset=preset)
-        with writer:
-            for t, picture in chosen:
-                if isinstance(picture, np.ndarray):
-                    picture = av.VideoFrame.from_ndarray(picture, format="yuv420p")
-                writer.write(picture, pts=origin + round(t / self.info.time_base) * self.info.time_base)
-        return probe(dst)
+        origin = round(Fraction(self.info.start_time) / self.info.time_base) * self.info.time_base
+        tb = self.info.time_base
+        return [origin + round(t / tb) * tb for t, _ in chosen], [p for _, p in chosen]
+
+
+def encode_review_pictures(info: VideoInfo, dst: PathLike, pictures, pts, *, max_width: int,
+                           codec: Literal["av1", "h264"] = "av1", crf: int | None = None,
+                           preset: str | None = None) -> VideoInfo:
+    """Encode downscaled pictures of the video `info` describes as its review copy.
+
+    What :meth:`ReviewFrames.write` does with its kept frames, given them as they are (the
+    review-copy encoder process, :mod:`trackkit.review_encoder`, gets them as arrays in shared
+    memory): the same writer, the same timestamps, so the same file.
+
+    Parameters
+    ----------
+    info : VideoInfo
+        The source.
+    dst : str or os.PathLike
+        Output (``.mp4``), written atomically.
+    pictures : sequence of ndarray (3 * H / 2, W) uint8 I420 or av.VideoFrame yuv420p
+        At the copy's size (:meth:`ReviewFrames.select`).
+    pts : sequence of fractions.Fraction
+        Each picture's time in the copy, s, strictly increasing.
+    max_width : int
+        The copy's width, px.
+    codec, crf, preset
+        As in :func:`transcode_review_copy`.
+
+    Returns
+    -------
+    VideoInfo
+        Of the copy.
+    """
+    writer, _ = review_copy_writer(info, dst, max_width=max_width, codec=codec, crf=crf, preset=preset)
+    with writer:
+        for t, picture in zip(pts, pictures):
+            if isinstance(picture, np.ndarray):
+                picture = av.VideoFrame.from_ndarray(picture, format="yuv420p")
+            writer.write(picture, pts=t)
+    return probe(dst)
 
 
 def _halve_yuv420p(frame: av.VideoFrame) -> np.ndarray:
