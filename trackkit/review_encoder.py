@@ -228,6 +228,9 @@ class ReviewEncoder:
                 raise ValueError("the review encoder is closed")
             if self.running:
                 return True
+            if self._process is not None:  # died, and its reply reader has not seen it yet
+                os.close(self._requests)
+                self._process, self._requests = None, -1
             if self._starts >= MAX_STARTS:
                 return False
             self._starts += 1
