@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -121,3 +122,61 @@ def test_every_camera_has_a_frame_where_the_viewer_opens(processed):
                 if recording.TIMELINE in b.schema.names
                 for t in b.column(recording.TIMELINE).cast("int64").to_numpy() * 1e-9)
     assert all(s == pytest.approx(first, abs=1e-9) for s in starts)
+
+
+def _tagged_processes(tag: str) -> set[int]:
+    """Processes of this user whose environment holds ``TRACKKIT_TEST_TAG=tag``."""
+    import os
+    from pathlib import Path
+
+    found = set()
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            environ = (entry / "environ").read_bytes()
+            state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if f"TRACKKIT_TEST_TAG={tag}".encode() in environ.split(b"\0") and state != "Z":
+            found.add(int(entry.name))
+    return found
+
+
+@pytest.mark.slow
+def test_jobs_make_the_same_review_copies_and_leave_no_encoder_behind(tmp_path, monkeypatch):
+    import os
+    import sys
+    import time
+    import uuid
+
+    from trackkit.synthetic import write_session
+    from trackkit.synthetic.presets import get_preset
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("reads /proc")
+    preset = replace(get_preset("tiny"), name="recording", drone=get_preset("sample").drone)
+    write_session(tmp_path / "session", seed=6, throws=2, preset=preset)
+    settings = dict(monte_carlo_samples=20, recording=True, progress=False)
+    tag = uuid.uuid4().hex
+    monkeypatch.setenv("TRACKKIT_TEST_TAG", tag)  # inherited by the workers and their encoders
+    serial = process_session(tmp_path / "session", tmp_path / "serial", settings=ProcessSettings(**settings))
+    parallel = process_session(tmp_path / "session", tmp_path / "parallel",
+                               settings=ProcessSettings(**settings, jobs=2))
+    assert {t.timings.get("pid") for t in parallel.throws} - {os.getpid()} == {
+        t.timings.get("pid") for t in parallel.throws}
+    copies = sorted(p.relative_to(tmp_path / "serial") for p in (tmp_path / "serial" / ".cache").rglob("*_review.mp4"))
+    assert len(copies) >= 2 and {c.name.split("_")[1] for c in copies} >= {"drone"}
+    for copy in copies:
+        assert (tmp_path / "parallel" / copy).read_bytes() == (tmp_path / "serial" / copy).read_bytes(), copy
+    for throw in parallel.throws:
+        assert throw.recording.endswith(".rrd") and Path(throw.recording).is_file()
+    # the workers have exited, and with them their encoder processes; what is left is this
+    # process's own encoder (started by the serial run)
+    from trackkit.review_encoder import shared_encoder
+
+    own = {os.getpid(), shared_encoder()._process.pid if shared_encoder().running else -1}
+    deadline = time.monotonic() + 10.0
+    while _tagged_processes(tag) - own and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _tagged_processes(tag) - own

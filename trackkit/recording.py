@@ -141,7 +141,9 @@ class RecordingSettings:
     preset : str, default "13"
         SVT-AV1 speed preset (0-13, higher = faster).
     jobs : int, default half the cores, 1 to 4
-        Review copies encoded at once (threads). The copies are encoded while the throw's own
+        Review copies encoded at once (threads of ``trackkit process``'s review encoder process,
+        :mod:`trackkit.review_encoder`, or of this process for a copy the recording transcodes
+        itself). The copies are encoded while the throw's own
         work (the near cameras' fits and the drone pass, a thread each) goes on, so more
         encoders than spare cores only add thread switching: on 2 cores one encoder at a time
         made a sample session's recording 0.7 s (4 throws) cheaper than four.

@@ -57,6 +57,12 @@ KEEP_FREE_BYTES = 160 * 2**20
 BLOCK_STEP = 8 * 2**20
 
 
+#: Niceness the encoder process adds to its own: while the throw's two threads keep both cores
+#: busy (the near cameras, the drone pass) it takes what they leave, and encodes in full beside
+#: the simulation, which runs in one thread.
+NICENESS = int(os.environ.get("TRACKKIT_ENCODER_NICE", "10"))
+
+
 class EncoderError(OSError):
     """The review-copy encoder process failed (did not start, died, or raised an unexpected error)."""
 
@@ -112,6 +118,8 @@ def _child_main(requests: int, replies: int, jobs: int) -> int:
     from multiprocessing import resource_tracker, shared_memory
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the parent decides
+    if NICENESS:
+        os.nice(NICENESS)
     # the parent owns (and unlinks) every block; attaching must not register it with a tracker of
     # this process, which would unlink it when this process ends (Python < 3.13 registers always)
     resource_tracker.register = lambda name, rtype: None
