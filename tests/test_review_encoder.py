@@ -149,3 +149,15 @@ def test_the_child_ends_with_its_parent_however_it_ends(clip, tmp_path):
             return stat.read().split(")")[1].split()[0] == "Z"
 
     assert wait_for(gone, 10.0)
+
+
+def test_without_room_in_shared_memory_the_copy_is_encoded_here(clip, tmp_path, monkeypatch):
+    from trackkit import review_encoder
+
+    frames = teed(clip, 160)
+    frames.write(tmp_path / "here.mp4")
+    monkeypatch.setattr(review_encoder, "_shm_room", lambda: 0)  # a full /dev/shm: writing would SIGBUS
+    with ReviewEncoder() as enc:
+        job = enc.write(frames, tmp_path / "fallback.mp4")
+        assert job.result(timeout=60).read_bytes() == (tmp_path / "here.mp4").read_bytes()
+        assert not enc._free and not enc.running  # no block made, no child needed

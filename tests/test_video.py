@@ -494,10 +494,6 @@ def test_review_frames_halve_yuv420p_planes_to_their_two_by_two_means():
     chroma = half[H // 2:].reshape(2, H // 4, W // 4)
     for got, source in ((half[:H // 2], y), (chroma[0], u), (chroma[1], v)):
         assert np.abs(got - means(source)).max() <= 0.5 + 1e-9  # rounded, never further
-    # exactly OpenCV's exact-2x area filter (the tee's earlier implementation: the same copies)
-    for got, source in ((half[:H // 2], y), (chroma[0], u), (chroma[1], v)):
-        np.testing.assert_array_equal(got, cv2.resize(source, (source.shape[1] // 2, source.shape[0] // 2),
-                                                      interpolation=cv2.INTER_AREA))
     # and it decodes as the same picture PyAV's own area downscale makes, to within rounding
     reference = frame.reformat(width=W // 2, height=H // 2, format="yuv420p", interpolation="AREA").to_ndarray()
     assert np.abs(half.astype(int) - reference).max() <= 2

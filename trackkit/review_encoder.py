@@ -60,7 +60,7 @@ BLOCK_STEP = 8 * 2**20
 #: Niceness the encoder process adds to its own: while the throw's two threads keep both cores
 #: busy (the near cameras, the drone pass) it takes what they leave, and encodes in full beside
 #: the simulation, which runs in one thread.
-NICENESS = int(os.environ.get("TRACKKIT_ENCODER_NICE", "10"))
+NICENESS = 10
 
 
 class EncoderError(OSError):
@@ -96,8 +96,12 @@ def _receive(fd: int) -> Any:
     return None if data is None else pickle.loads(data)
 
 
-def _encode(job: dict, buffer) -> str:
-    """Encode one request (in the child, or in this process when there is none); the copy's path."""
+def _encode(job: dict, buffer=None, pictures=None) -> str:
+    """Encode one request (in the child, or in this process when there is none); the copy's path.
+
+    A "frames" request's pictures are in `buffer` (its shared-memory block) or, in this process
+    without one, given as `pictures`.
+    """
     from trackkit.video import encode_review_pictures, transcode_review_copy
 
     if job["kind"] == "transcode":
@@ -105,8 +109,9 @@ def _encode(job: dict, buffer) -> str:
                               start=job["start"], stop=job["stop"], crf=job["crf"], preset=job["preset"],
                               strict=job["strict"])
     else:
-        rows, width = job["shape"]
-        pictures = np.ndarray((len(job["pts"]), rows, width), dtype=np.uint8, buffer=buffer)
+        if pictures is None:
+            rows, width = job["shape"]
+            pictures = np.ndarray((len(job["pts"]), rows, width), dtype=np.uint8, buffer=buffer)
         encode_review_pictures(job["info"], job["dst"], pictures, job["pts"], max_width=job["max_width"],
                                codec=job["codec"], crf=job["crf"], preset=job["preset"])
     return job["dst"]
@@ -169,6 +174,15 @@ def _child_main(requests: int, replies: int, jobs: int) -> int:
 
 
 # ------------------------------------------------------------------------------------ parent
+def _shm_room() -> int | None:
+    """Bytes free in POSIX shared memory (``/dev/shm``), None where that is not a directory."""
+    try:
+        stat = os.statvfs("/dev/shm")
+    except OSError:
+        return None
+    return stat.f_bavail * stat.f_frsize
+
+
 class _Block:
     """A shared-memory block of the parent (created, reused and unlinked here)."""
 
@@ -341,6 +355,8 @@ class ReviewEncoder:
         job = {"kind": "frames", "info": frames.info, "dst": str(dst), "shape": (rows, width), "pts": pts,
                "max_width": width, "codec": codec, "crf": crf, "preset": preset}
         block = self._block(len(pictures) * rows * width)
+        if block is None:  # no room in shared memory: this copy is encoded here
+            return self._in_process(job, None, future, pictures)
         target = np.ndarray((len(pictures), rows, width), dtype=np.uint8, buffer=block.shm.buf)
         for k, picture in enumerate(pictures):
             # the tee's 2 x 2 pictures are I420 arrays already; swscale's are frames (copied out once)
@@ -371,14 +387,21 @@ class ReviewEncoder:
                 except OSError as exc:  # the child is gone; the reader fails what it had
                     self._pending.pop(job_id, None)
                     logger.warning("review encoder unreachable (%s): this copy is encoded in this process", exc)
+            else:
+                logger.debug("no review encoder process: %s is encoded in this process", job["dst"])
+        return self._in_process(job, block, future)
+
+    def _in_process(self, job: dict, block: _Block | None, future: futures.Future, pictures=None) -> futures.Future:
+        """Encode `job` in a thread of this process (no child, or no shared memory for it)."""
+        with self._lock:
             if self._fallback is None:
-                logger.warning("no review encoder process: review copies are encoded in this process")
+                logger.warning("review copies encoded in this process (no encoder process or no shared memory)")
                 self._fallback = futures.ThreadPoolExecutor(max_workers=self.jobs,
                                                             thread_name_prefix="review-encoder-fallback")
 
         def run() -> None:
             try:
-                future.set_result(Path(_encode(job, None if block is None else block.shm.buf)))
+                future.set_result(Path(_encode(job, None if block is None else block.shm.buf, pictures)))
             except BaseException as exc:
                 future.set_exception(exc)
             finally:
@@ -388,15 +411,27 @@ class ReviewEncoder:
         return future
 
     # -------------------------------------------------------------------- memory
-    def _block(self, size: int) -> _Block:
-        """A free block of at least `size` bytes (the smallest that fits), or a new one."""
+    def _block(self, size: int) -> _Block | None:
+        """A free block of at least `size` bytes (the smallest that fits), a new one, or None
+        when shared memory has no room for it."""
         with self._lock:
             fits = [b for b in self._free if b.size >= size]
             if fits:
                 block = min(fits, key=lambda b: b.size)
                 self._free.remove(block)
                 return block
-        return _Block(max(BLOCK_STEP, math.ceil(size / BLOCK_STEP) * BLOCK_STEP))
+        size = max(BLOCK_STEP, math.ceil(size / BLOCK_STEP) * BLOCK_STEP)
+        # a block is sparse until written: writing past a full /dev/shm (a container's default
+        # 64 MB) would kill this process with SIGBUS, so check the room first
+        room = _shm_room()
+        if room is not None and room < size + BLOCK_STEP:
+            logger.warning("shared memory has %.0f MB free, a review copy needs %.0f MB", room / 2**20, size / 2**20)
+            return None
+        try:
+            return _Block(size)
+        except OSError as exc:
+            logger.warning("no shared memory for a review copy: %s", exc)
+            return None
 
     def _release(self, block: _Block | None) -> None:
         """Return `block` to the free list, unlinking the oldest blocks beyond :data:`KEEP_FREE_BYTES`."""

@@ -1623,19 +1623,14 @@ def _halve_yuv420p(frame: av.VideoFrame) -> np.ndarray:
 
     Notes
     -----
-    Each output sample is the mean of its 2 x 2 source samples, rounded half up (what OpenCV's
-    area filter computes on its exact 2x path): the filter an area or bilinear downscale by two
-    amounts to, at a third of the cost of PyAV's ``reformat`` at 960x540, where the review copy's
-    tee was a visible part of a small throw's recording time. One numba kernel for the three
-    planes (:mod:`trackkit._halve`, 23 us a 960x540 frame) that keeps the GIL: OpenCV (40 us)
-    released it for each plane, and beside the drone thread's Python each release could wait up
-    to the switch interval to get it back (1000 frames beside a Python loop: 0.15 ms a frame
-    against 0.2-2.7 ms with OpenCV's).
+    Each output sample is the mean of its 2 x 2 source samples (OpenCV's area filter, whose
+    exact 2x path is a few SIMD instructions per pixel): the filter an area or bilinear downscale
+    by two amounts to, at a third of the cost of PyAV's ``reformat`` at 960x540, where the
+    review copy's tee was a visible part of a small throw's recording time.
     """
-    from trackkit._halve import halve_planes
-
     w, h = frame.width // 2, frame.height // 2
     out = np.empty((h * 3 // 2, w), dtype=np.uint8)
     chroma = out[h:].reshape(2, h // 2, w // 2)  # I420: U then V, each (h/2, w/2) packed
-    halve_planes(_plane(frame, 0), _plane(frame, 1), _plane(frame, 2), out[:h], chroma[0], chroma[1])
+    for k, target in enumerate((out[:h], chroma[0], chroma[1])):
+        cv2.resize(_plane(frame, k), (target.shape[1], target.shape[0]), dst=target, interpolation=cv2.INTER_AREA)
     return out
