@@ -96,9 +96,9 @@ def test_a_dead_encoder_fails_its_requests_is_restarted_then_replaced_by_a_threa
         assert enc.write(frames, tmp_path / "a.mp4").result(timeout=60) == tmp_path / "a.mp4"
         assert enc.running and enc._process is not first
         # a request in flight when the child dies fails with EncoderError, an OSError
-        enc._process.send_signal(19)  # SIGSTOP: the request waits in the child
+        enc._process.send_signal(19)  # SIGSTOP: the request waits in the child (a hung encoder)
         job = enc.write(frames, tmp_path / "b.mp4")
-        enc._process.kill()
+        enc.kill()
         with pytest.raises(EncoderError, match="exited"):
             job.result(timeout=60)
         assert isinstance(job.exception(), OSError)

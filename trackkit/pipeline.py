@@ -529,13 +529,16 @@ class _NearReviewCopies:
         target = self.folder / f"{self.throw.id}_{role}_review.mp4"
         frames = self.collectors.pop(role, None)
         settings = self.settings
-        if frames is not None and frames.covers(0.0 if start is None else start, stop):
-            self.jobs[role] = self.encoder.write(frames, target, start=start, stop=stop, codec="av1",
-                                                 crf=settings.crf, preset=settings.preset)
-        else:
-            self.jobs[role] = self.encoder.transcode(video, target, max_width=settings.near_max_width, codec="av1",
-                                                     start=start, stop=stop, crf=settings.crf,
-                                                     preset=settings.preset, strict=False)
+        try:
+            if frames is not None and frames.covers(0.0 if start is None else start, stop):
+                self.jobs[role] = self.encoder.write(frames, target, start=start, stop=stop, codec="av1",
+                                                     crf=settings.crf, preset=settings.preset)
+            else:
+                self.jobs[role] = self.encoder.transcode(video, target, max_width=settings.near_max_width,
+                                                         codec="av1", start=start, stop=stop, crf=settings.crf,
+                                                         preset=settings.preset, strict=False)
+        except (ValueError, OSError) as exc:  # one camera's copy, not the throw
+            logger.warning("throw %s: %s review copy not started: %s", self.throw.id, role, exc)
 
     def start_all(self, measurement) -> None:
         """Start every camera's copy: around its measured release where there is one, else (a
@@ -553,19 +556,32 @@ class _NearReviewCopies:
         recording then makes its own or says why not)."""
         copies = {}
         for role, job in self.jobs.items():
-            copy = _review_copy(self.throw.id, role, job)
+            copy = _review_copy(self.throw.id, role, job, self.encoder)
             if copy is not None:
                 copies[role] = copy
         self.collectors = {}
         return copies
 
 
-def _review_copy(throw_id: str, role: str, job) -> Path | None:
+#: s a throw waits at most for one review copy (one takes well under 1 s at the sample preset):
+#: an encoder process that hangs is killed then, and started again for the next copy.
+REVIEW_COPY_TIMEOUT = 300.0
+
+
+def _review_copy(throw_id: str, role: str, job, encoder=None) -> Path | None:
     """The copy a review encoder request made (waiting for it), or None, logged, if it failed:
     a bad copy or a failed encoder process loses that copy only (the recording then transcodes
     the camera itself or says why not)."""
+    if not isinstance(job, futures.Future):
+        return job
     try:
-        return job.result() if isinstance(job, futures.Future) else job
+        return job.result(timeout=REVIEW_COPY_TIMEOUT)
+    except futures.TimeoutError:
+        logger.warning("throw %s: %s review copy not done in %.0f s: encoder process killed", throw_id, role,
+                       REVIEW_COPY_TIMEOUT)
+        if encoder is not None:
+            encoder.kill()
+        return None
     except (ValueError, OSError) as exc:  # trackkit.review_encoder.EncoderError is an OSError
         logger.warning("throw %s: %s review copy failed: %s", throw_id, role, exc)
         return None
@@ -1207,7 +1223,8 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
     if settings.recording:
         clock = time.perf_counter()
         copies = {}
-        drone_copy = _review_copy(throw.id, "drone", drone_copy) if drone_copy is not None else None
+        if drone_copy is not None:
+            drone_copy = _review_copy(throw.id, "drone", drone_copy, near_copies.encoder)
         if drone_copy is not None:
             copies["drone"] = drone_copy
         copies.update(near_copies.results())

@@ -18,7 +18,9 @@ Failure and clean-up: a request the child could not encode fails its future with
 error (``ValueError``/``OSError`` as raised there, others as :class:`EncoderError`); a child that
 dies fails its pending futures with :class:`EncoderError` (an ``OSError``) and is started again
 for the next request (up to :data:`MAX_STARTS` times a process; after that, or when it cannot
-start, the copies are encoded in a thread of this process as before). The child ignores SIGINT
+start, the copies are encoded in a thread of this process as before; so is a copy for which
+``/dev/shm`` has no room). :meth:`ReviewEncoder.kill` ends a hung child (the pipeline waits
+``trackkit.pipeline.REVIEW_COPY_TIMEOUT`` for a copy). The child ignores SIGINT
 (the parent decides), exits when its request pipe closes (the parent ended, however) and checks
 that its parent is alive; its shared-memory blocks are unlinked by the parent on close, or by
 multiprocessing's resource tracker if the parent is killed.
@@ -37,7 +39,6 @@ import struct
 import subprocess
 import sys
 import threading
-from fractions import Fraction
 from pathlib import Path
 from typing import Any, Literal
 
@@ -165,7 +166,10 @@ def _child_main(requests: int, replies: int, jobs: int) -> int:
         if message[0] == "forget":
             block = attached.pop(message[1], None)
             if block is not None:
-                block.close()
+                try:
+                    block.close()
+                except BufferError:  # still viewed (it cannot be: the parent forgets free blocks only)
+                    pass
             continue
         _, job_id, job = message
         pool.submit(run, job_id, job)
@@ -283,6 +287,13 @@ class ReviewEncoder:
             logger.debug("review encoder started (pid %d)", process.pid)
             return True
 
+    def kill(self) -> None:
+        """Kill the child (a hung one): its pending copies fail, the next request starts another."""
+        with self._lock:
+            process = self._process
+        if process is not None and process.poll() is None:
+            process.kill()
+
     def close(self, timeout: float = 10.0) -> None:
         """Let the child finish its requests and exit (killed after `timeout` s); free the memory."""
         with self._lock:
@@ -344,6 +355,8 @@ class ReviewEncoder:
             Of ``Path(dst)``; its ``result()`` raises ``ValueError`` when no kept frame lies in
             the stretch, the encoder's error otherwise (:class:`EncoderError` when it died).
         """
+        if self._closed:
+            raise ValueError("the review encoder is closed")
         future: futures.Future = futures.Future()
         try:
             pts, pictures = frames.select(dst, start=start, stop=stop)
@@ -376,6 +389,8 @@ class ReviewEncoder:
     def _submit(self, job: dict, block: _Block | None, future: futures.Future) -> futures.Future:
         with self._lock:
             if self._closed:
+                if block is not None:
+                    block.destroy()
                 raise ValueError("the review encoder is closed")
             job_id = self._next_id
             self._next_id += 1
