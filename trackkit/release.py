@@ -43,7 +43,7 @@ from trackkit.estimators.attitude import AttitudeData, fit_attitude, normal_rota
 from trackkit.estimators.geometry import (plane_basis, roll_nose_from_normal, silhouette_centroid_offsets,
                                          silhouette_projection_correction)
 from trackkit.estimators.motion import CameraTrackData, apparent_major, fit_motion
-from trackkit.estimators.spin import fit_spin, line_angles
+from trackkit.estimators.spin import fit_spin, line_angles, plate_shift
 from trackkit.estimators.tracking import DiscObservations, measure_disc, search_flight
 from trackkit.video import VideoError, read_timestamps
 
@@ -826,8 +826,11 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
         t = obs.pts[sel] - motion.tau[cam.name]
         pos = motion.position(t)
         crops = obs.crops
+        # the annulus placed on the observed plate, not only where the camera model projects it
+        # (docs/estimators.md, "Spin with calibrated cameras")
+        shift = plate_shift(cam, pos, attitude.normal, diameter, obs.centre[sel])
         angle, strength = line_angles(crops["images"][sel], crops["origin"], crops["scale"], cam, pos,
-                                      attitude.normal, diameter)
+                                      attitude.normal, diameter, shift=shift)
         period = float(np.median(np.diff(obs.pts)))
         spin = fit_spin(t, angle, period)
         lo, hi = PLAUSIBLE["spin_radps"]

@@ -23,9 +23,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import plane_basis
+from .geometry import plane_basis, silhouette_centroid_offsets
 
-__all__ = ["SpinFit", "line_angles", "fit_spin", "periodogram_rate"]
+__all__ = ["SpinFit", "line_angles", "plate_shift", "fit_spin", "periodogram_rate"]
 
 #: Height of the flight plate's underside above the disc's centre of mass, as a fraction of the
 #: diameter (default driver profile: about 4 mm for 211 mm).
@@ -66,7 +66,8 @@ class SpinFit:
 
 def line_angles(images: NDArray[np.uint8], origin: tuple[int, int], scale: float, camera,
                 centres: NDArray[np.float64], normal: NDArray[np.float64], diameter: float,
-                plate_fraction: tuple[float, float] = (0.15, 0.7)) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                plate_fraction: tuple[float, float] = (0.15, 0.7),
+                shift: NDArray[np.float64] | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Angle of the plate line in each frame, in the plane basis of ``normal``.
 
     Parameters
@@ -81,6 +82,11 @@ def line_angles(images: NDArray[np.uint8], origin: tuple[int, int], scale: float
     centres : ndarray, shape (N, 3), field m
     normal : ndarray, shape (3,)
     diameter : float, m
+    plate_fraction : (float, float)
+        Inner and outer radius of the sampled annulus, as fractions of the flight plate's radius.
+    shift : ndarray, shape (N, 2), full-resolution px, optional
+        Added to every projected sample of a frame: where the image puts the plate against where
+        the camera model puts it (:func:`plate_shift`). None = no shift.
 
     Returns
     -------
@@ -96,10 +102,16 @@ def line_angles(images: NDArray[np.uint8], origin: tuple[int, int], scale: float
     ring = (rhos[:, None, None] * (np.cos(thetas)[None, :, None] * basis[0] + np.sin(thetas)[None, :, None] * basis[1])
             + PLATE_Z * diameter * basis[2]).reshape(-1, 3)
     n = images.shape[0]
+    if shift is not None:
+        shift = np.asarray(shift, dtype=float)
+        if shift.shape != (n, 2):
+            raise ValueError(f"shift: expected shape ({n}, 2) (one pixel offset per frame), got {shift.shape}")
     angle = np.full(n, np.nan)
     strength = np.full(n, np.nan)
     for i in range(n):
         px = camera.project(centres[i] + ring)
+        if shift is not None and np.all(np.isfinite(shift[i])):
+            px = px + shift[i]
         wx = (px[:, 0] - origin[0] + 0.5) * scale - 0.5
         wy = (px[:, 1] - origin[1] + 0.5) * scale - 0.5
         h, w = images.shape[1:3]
@@ -115,6 +127,42 @@ def line_angles(images: NDArray[np.uint8], origin: tuple[int, int], scale: float
         angle[i] = (-np.angle(z) / 2 + np.pi / 2) % np.pi
         strength[i] = 2 * abs(z) / vals.size / max(float(vals.mean()), 1.0)
     return angle, strength
+
+
+def plate_shift(camera, centres: NDArray[np.float64], normal: NDArray[np.float64], diameter: float,
+                observed: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Observed silhouette centroid minus the one the camera model predicts, per frame.
+
+    The sampled annulus is only a few pixels across on the ground camera (the plate's image is
+    5-10 px across its short axis at 50-60 deg off axis), so it must sit on the plate to a pixel.
+    The motion fit's centre projected through the camera can miss by more: a fitted trajectory is
+    ~1 px off the single frame, and a calibrated fisheye whose views did not reach the image's
+    corners extrapolates its distortion there (sample_105's ground camera: 4-5 px off at 57-59
+    deg, where the true lens is 0.03 px away). The silhouette centroid measures where the plate
+    actually is; shifting the projected annulus by this difference puts it back on the plate.
+
+    Parameters
+    ----------
+    camera : calibration.Camera
+    centres : ndarray, shape (N, 3), field m
+        Disc centres (the motion fit's).
+    normal : ndarray, shape (3,) or (N, 3)
+        Top normal(s).
+    diameter : float, m
+    observed : ndarray, shape (N, 2), full-resolution px
+        Silhouette centroids (``DiscObservations.centre``); NaN where not measured.
+
+    Returns
+    -------
+    ndarray, shape (N, 2), px
+        NaN where either centroid is missing (:func:`line_angles` then uses no shift).
+    """
+    centres = np.asarray(centres, dtype=float).reshape(-1, 3)
+    observed = np.asarray(observed, dtype=float)
+    if observed.shape != (centres.shape[0], 2):
+        raise ValueError(f"observed: expected shape ({centres.shape[0]}, 2) like centres, got {observed.shape}")
+    predicted = camera.project(centres) + silhouette_centroid_offsets(camera, centres, normal, diameter)
+    return observed - predicted
 
 
 def periodogram_rate(t: NDArray[np.float64], angle: NDArray[np.float64], *, low: float = 10.0,
