@@ -299,12 +299,9 @@ def test_spin_fit_unwraps_half_turn_ambiguity(rate):
     assert abs(fit.spectral_rate - abs(rate)) < 0.1 * abs(rate)
 
 
-@pytest.mark.parametrize("spin_direction", [1, -1])
-def test_plate_line_spin_direction_from_rendered_ground_frames(spin_direction):
-    """The renderer's disc (clockwise seen from above for +1, right backhand; counter-clockwise
-    for -1, e.g. left backhand) seen by the ground camera looking up: the plate-line angle in the
-    plane basis of the top normal, its rate and its direction agree with the rendered truth."""
-    from trackkit.estimators.spin import line_angles
+def _rendered_ground_frames(spin_direction):
+    """Ground-camera frames of the renderer's spinning disc: (camera, images, centroids, centres,
+    axes, t, release, disc), the centroids (N, 2) px those of the rendered silhouettes (alpha)."""
     from trackkit.synthetic.disc import DiscModel, DiscTrack, render_disc
 
     disc = simcore.load_disc("dd2")
@@ -320,6 +317,7 @@ def test_plate_line_spin_direction_from_rendered_ground_frames(spin_direction):
     width, height = camera.size
     rng = np.random.default_rng(11)
     images = np.empty((t.size, height, width, 3), np.uint8)
+    centroids = np.empty((t.size, 2))
     for i in range(t.size):
         sky = np.full((height, width, 3), 190.0, np.float32)
         sprite = render_disc(camera, model, centres[i:i + 1], axes[i:i + 1], sun)
@@ -329,20 +327,85 @@ def test_plate_line_spin_direction_from_rendered_ground_frames(spin_direction):
         # premultiplied RGB over the background, stored BGR like decoded frames
         region[:] = sprite.rgb[..., ::-1] + (1 - sprite.alpha[..., None]) * region
         images[i] = np.clip(sky + rng.normal(0, 2.0, sky.shape), 0, 255).astype(np.uint8)
+        yy, xx = np.mgrid[0:h, 0:w]
+        centroids[i] = (np.sum(sprite.alpha * xx) / sprite.alpha.sum() + sprite.x0,
+                        np.sum(sprite.alpha * yy) / sprite.alpha.sum() + sprite.y0)
+    return camera, images, centroids, centres, axes, t, release, disc
+
+
+def _plate_line_truth(axes, normal):
+    """The line's angle (rad mod pi) in the plane basis of ``normal``: along the body x axis."""
+    basis = plane_basis(normal)
+    line = axes[:, 0]
+    return np.arctan2(line @ basis[1], line @ basis[0]) % np.pi
+
+
+@pytest.mark.parametrize("spin_direction", [1, -1])
+def test_plate_line_spin_direction_from_rendered_ground_frames(spin_direction):
+    """The renderer's disc (clockwise seen from above for +1, right backhand; counter-clockwise
+    for -1, e.g. left backhand) seen by the ground camera looking up: the plate-line angle in the
+    plane basis of the top normal, its rate and its direction agree with the rendered truth."""
+    from trackkit.estimators.spin import line_angles, plate_shift
+
+    camera, images, centroids, centres, axes, t, release, disc = _rendered_ground_frames(spin_direction)
     # the normal the spin sampling uses: the mean over the frames (what the attitude fit gives)
     normal = axes[:, 2].mean(axis=0)
     normal /= np.linalg.norm(normal)
-    angle, strength = line_angles(images, (0, 0), 1.0, camera, centres, normal, float(disc.diameter))
-    assert np.all(np.isfinite(angle))
-    basis = plane_basis(normal)
-    line = axes[:, 0]  # the line runs along the spinning body x axis
-    truth = np.arctan2(line @ basis[1], line @ basis[0]) % np.pi
-    off = (angle - truth + np.pi / 2) % np.pi - np.pi / 2
-    assert np.max(np.abs(np.degrees(off))) < 4.0
-    fit = fit_spin(t, angle, 1 / 240)
-    assert fit.ok
-    assert fit.direction == spin_direction
-    assert fit.rate == pytest.approx(release.spin, rel=0.03)
+    truth = _plate_line_truth(axes, normal)
+    for shift in (None, plate_shift(camera, centres, normal, float(disc.diameter), centroids)):
+        angle, strength = line_angles(images, (0, 0), 1.0, camera, centres, normal, float(disc.diameter),
+                                      shift=shift)
+        assert np.all(np.isfinite(angle))
+        off = (angle - truth + np.pi / 2) % np.pi - np.pi / 2
+        assert np.max(np.abs(np.degrees(off))) < 4.0
+        fit = fit_spin(t, angle, 1 / 240)
+        assert fit.ok
+        assert fit.direction == spin_direction
+        assert fit.rate == pytest.approx(release.spin, rel=0.03)
+
+
+def test_plate_shift_puts_the_annulus_back_on_the_plate_of_a_miscalibrated_camera():
+    """A calibrated camera that projects the plate off where the image has it by a third of the
+    plate's image radius (here the disc is ~65 px across near the image centre and the principal
+    point 12 px off; sample_105's ground fisheye, extrapolating its distortion beyond the
+    calibration views, put a plate 10-20 px across 4-5 px off): the annulus sampled where the
+    model projects it leaves the plate and the line angles are wrong; shifted by the observed
+    silhouette centroid against the predicted one it is back on the plate."""
+    import dataclasses
+
+    from trackkit.estimators.spin import line_angles, plate_shift
+
+    camera, images, centroids, centres, axes, t, release, disc = _rendered_ground_frames(1)
+    K = camera.K.copy()
+    K[0, 2] += 12.0
+    wrong = dataclasses.replace(camera, K=K)
+    normal = axes[:, 2].mean(axis=0)
+    normal /= np.linalg.norm(normal)
+    truth = _plate_line_truth(axes, normal)
+    shift = plate_shift(wrong, centres, normal, float(disc.diameter), centroids)
+    assert np.allclose(shift[:, 0], -12.0, atol=0.5) and np.allclose(shift[:, 1], 0.0, atol=0.5)
+
+    def worst(angle):
+        return np.max(np.abs(np.degrees((angle - truth + np.pi / 2) % np.pi - np.pi / 2)))
+
+    unshifted, _ = line_angles(images, (0, 0), 1.0, wrong, centres, normal, float(disc.diameter))
+    shifted, _ = line_angles(images, (0, 0), 1.0, wrong, centres, normal, float(disc.diameter), shift=shift)
+    assert worst(unshifted) > 10.0
+    assert worst(shifted) < 4.0
+    fit = fit_spin(t, shifted, 1 / 240)
+    assert fit.ok and fit.rate == pytest.approx(release.spin, rel=0.03)
+
+
+def test_plate_shift_and_line_angles_reject_misshapen_inputs():
+    from trackkit.estimators.spin import line_angles, plate_shift
+
+    camera = _rig()["ground"]
+    centres = np.array([[0.35, 0.1, 1.3], [0.4, 0.1, 1.3]])
+    with pytest.raises(ValueError, match="observed"):
+        plate_shift(camera, centres, np.array([0, 0, 1.0]), 0.211, np.zeros((3, 2)))
+    images = np.zeros((2, 540, 960), np.uint8)
+    with pytest.raises(ValueError, match="shift"):
+        line_angles(images, (0, 0), 1.0, camera, centres, np.array([0, 0, 1.0]), 0.211, shift=np.zeros(2))
 
 
 def test_search_weighs_candidate_tracks_by_the_image_speed_of_a_flying_disc():
