@@ -364,26 +364,43 @@ def test_plate_line_spin_direction_from_rendered_ground_frames(spin_direction):
         assert fit.rate == pytest.approx(release.spin, rel=0.03)
 
 
-def test_plate_shift_puts_the_annulus_back_on_the_plate_of_a_miscalibrated_camera():
-    """A calibrated camera that projects the plate off where the image has it by a third of the
-    plate's image radius (here the disc is ~65 px across near the image centre and the principal
-    point 12 px off; sample_105's ground fisheye, extrapolating its distortion beyond the
-    calibration views, put a plate 10-20 px across 4-5 px off): the annulus sampled where the
-    model projects it leaves the plate and the line angles are wrong; shifted by the observed
-    silhouette centroid against the predicted one it is back on the plate."""
-    import dataclasses
+class _DriftingCamera:
+    """A camera model whose projection drifts off the true one once the disc has flown past
+    ``x0`` (``rate`` px per m downrange, along the image's u axis): like a fisheye whose
+    distortion was extrapolated beyond the calibration views, right where the plate is mapped
+    well and wrong towards the image's edge."""
 
+    def __init__(self, camera, x0: float, rate: float):
+        self.camera, self.x0, self.rate = camera, x0, rate
+
+    def project(self, points):
+        points = np.asarray(points, dtype=float)
+        px = self.camera.project(points)
+        px[..., 0] += self.rate * np.maximum(points[..., 0] - self.x0, 0.0)
+        return px
+
+
+def test_plate_shift_puts_the_annulus_back_on_the_plate_of_a_miscalibrated_camera():
+    """A calibrated camera whose projection error grows as the disc crosses the image (here 0 to
+    ~7 px over the second half of the frames, on a plate ~65 px across; sample_105's ground fisheye, extrapolating its
+    distortion beyond the calibration views, moved a plate 10-20 px across by 4-5 px at 57-59
+    deg off axis): the annulus sampled where the model projects it leaves the plate and the line
+    angles are wrong; shifted by the drift of the observed silhouette centroid against the
+    predicted one it is back on the plate. The shift's median over the frames is zero (a
+    constant offset is the detector's own, seen with the true cameras too)."""
     from trackkit.estimators.spin import line_angles, plate_shift
 
     camera, images, centroids, centres, axes, t, release, disc = _rendered_ground_frames(1)
-    K = camera.K.copy()
-    K[0, 2] += 12.0
-    wrong = dataclasses.replace(camera, K=K)
+    wrong = _DriftingCamera(camera, float(np.median(centres[:, 0])), 15.0)
     normal = axes[:, 2].mean(axis=0)
     normal /= np.linalg.norm(normal)
     truth = _plate_line_truth(axes, normal)
     shift = plate_shift(wrong, centres, normal, float(disc.diameter), centroids)
-    assert np.allclose(shift[:, 0], -12.0, atol=0.5) and np.allclose(shift[:, 1], 0.0, atol=0.5)
+    assert np.allclose(np.median(shift, axis=0), 0.0)
+    # what the shift should undo: the model's error (its median is ~0 here)
+    error = camera.project(centres) - wrong.project(centres)
+    assert np.max(np.abs(error)) > 6.0
+    assert np.max(np.abs(shift - error)) < 0.6
 
     def worst(angle):
         return np.max(np.abs(np.degrees((angle - truth + np.pi / 2) % np.pi - np.pi / 2)))

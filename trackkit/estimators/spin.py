@@ -131,15 +131,20 @@ def line_angles(images: NDArray[np.uint8], origin: tuple[int, int], scale: float
 
 def plate_shift(camera, centres: NDArray[np.float64], normal: NDArray[np.float64], diameter: float,
                 observed: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Observed silhouette centroid minus the one the camera model predicts, per frame.
+    """How far the image moves the plate from where the camera model puts it, per frame, in px.
 
     The sampled annulus is only a few pixels across on the ground camera (the plate's image is
-    5-10 px across its short axis at 50-60 deg off axis), so it must sit on the plate to a pixel.
-    The motion fit's centre projected through the camera can miss by more: a fitted trajectory is
-    ~1 px off the single frame, and a calibrated fisheye whose views did not reach the image's
-    corners extrapolates its distortion there (sample_105's ground camera: 4-5 px off at 57-59
-    deg, where the true lens is 0.03 px away). The silhouette centroid measures where the plate
-    actually is; shifting the projected annulus by this difference puts it back on the plate.
+    10-20 px across its short axis at 50-60 deg off axis), and a line angle moves by degrees when
+    the annulus is a pixel off the plate. A calibrated fisheye whose views did not reach the
+    image's corners extrapolates its distortion there: sample_105's ground camera projects the
+    disc 4-5 px from where its image is at 57-59 deg off axis (the true lens: 0.03 px), which
+    turned the line angles of the last frames into noise and biased the rate (8.8 % on
+    sample_105/01). The silhouette centroid shows where the plate is: the observed centroid minus
+    the one the model predicts (:func:`.geometry.silhouette_centroid_offsets`) is that error, plus
+    the detector's own offset, which is about constant over a throw (0.5-1 px also with the true
+    cameras, where shifting by it made sample_103/01's rate 2.6 % low instead of 0.4 %). So the
+    median over the frames is taken off: what is left is the part that drifts as the disc crosses
+    the image, the mapping's error.
 
     Parameters
     ----------
@@ -155,14 +160,18 @@ def plate_shift(camera, centres: NDArray[np.float64], normal: NDArray[np.float64
     Returns
     -------
     ndarray, shape (N, 2), px
-        NaN where either centroid is missing (:func:`line_angles` then uses no shift).
+        For :func:`line_angles`; NaN where either centroid is missing (no shift there), zeros
+        when no frame has both.
     """
     centres = np.asarray(centres, dtype=float).reshape(-1, 3)
     observed = np.asarray(observed, dtype=float)
     if observed.shape != (centres.shape[0], 2):
         raise ValueError(f"observed: expected shape ({centres.shape[0]}, 2) like centres, got {observed.shape}")
-    predicted = camera.project(centres) + silhouette_centroid_offsets(camera, centres, normal, diameter)
-    return observed - predicted
+    residual = observed - (camera.project(centres) + silhouette_centroid_offsets(camera, centres, normal, diameter))
+    finite = np.all(np.isfinite(residual), axis=1)
+    if not finite.any():
+        return np.zeros_like(residual)
+    return residual - np.median(residual[finite], axis=0)
 
 
 def periodogram_rate(t: NDArray[np.float64], angle: NDArray[np.float64], *, low: float = 10.0,
