@@ -386,9 +386,10 @@ def test_plate_shift_puts_the_annulus_back_on_the_plate_of_a_miscalibrated_camer
     distortion beyond the calibration views, moved a plate 10-20 px across by 4-5 px at 57-59
     deg off axis): the annulus sampled where the model projects it leaves the plate and the line
     angles are wrong; shifted by the drift of the observed silhouette centroid against the
-    predicted one it is back on the plate. The shift's median over the frames is zero (a
-    constant offset is the detector's own, seen with the true cameras too)."""
-    from trackkit.estimators.spin import line_angles, plate_shift
+    predicted one it is back on the plate. A constant offset (the detector's own, seen with
+    the true cameras too) and the centroid's scatter are left alone: with the true camera there
+    is no shift."""
+    from trackkit.estimators.spin import SHIFT_DEADBAND_PX, line_angles, plate_shift
 
     camera, images, centroids, centres, axes, t, release, disc = _rendered_ground_frames(1)
     wrong = _DriftingCamera(camera, float(np.median(centres[:, 0])), 15.0)
@@ -396,11 +397,12 @@ def test_plate_shift_puts_the_annulus_back_on_the_plate_of_a_miscalibrated_camer
     normal /= np.linalg.norm(normal)
     truth = _plate_line_truth(axes, normal)
     shift = plate_shift(wrong, centres, normal, float(disc.diameter), centroids)
-    assert np.allclose(np.median(shift, axis=0), 0.0)
-    # what the shift should undo: the model's error (its median is ~0 here)
+    # what the shift should undo: the model's error (its median is ~0 here), less the deadband
     error = camera.project(centres) - wrong.project(centres)
     assert np.max(np.abs(error)) > 6.0
-    assert np.max(np.abs(shift - error)) < 0.6
+    assert np.max(np.abs(shift - error)) < 0.6 + SHIFT_DEADBAND_PX
+    # with the true camera the drift is the centroid's scatter: no shift
+    assert np.all(plate_shift(camera, centres, normal, float(disc.diameter), centroids) == 0.0)
 
     def worst(angle):
         return np.max(np.abs(np.degrees((angle - truth + np.pi / 2) % np.pi - np.pi / 2)))

@@ -27,6 +27,12 @@ from .geometry import plane_basis, silhouette_centroid_offsets
 
 __all__ = ["SpinFit", "line_angles", "plate_shift", "fit_spin", "periodogram_rate"]
 
+#: Part of the plate shift (:func:`plate_shift`) left to the camera model, px: the silhouette
+#: centroid's frame-to-frame scatter about its constant offset is ~0.3 px with the true cameras,
+#: and shifting by that much only moved the annulus by its noise (sample median spin error 0.23
+#: -> 0.31 %); a mapping error worth correcting is pixels (4-5 px on sample_105's ground camera).
+SHIFT_DEADBAND_PX = 0.5
+
 #: Height of the flight plate's underside above the disc's centre of mass, as a fraction of the
 #: diameter (default driver profile: about 4 mm for 211 mm).
 PLATE_Z = 0.004 / 0.211
@@ -144,7 +150,8 @@ def plate_shift(camera, centres: NDArray[np.float64], normal: NDArray[np.float64
     the detector's own offset, which is about constant over a throw (0.5-1 px also with the true
     cameras, where shifting by it made sample_103/01's rate 2.6 % low instead of 0.4 %). So the
     median over the frames is taken off: what is left is the part that drifts as the disc crosses
-    the image, the mapping's error.
+    the image, the mapping's error, plus the centroid's scatter, which the shift's length less
+    :data:`SHIFT_DEADBAND_PX` (and no shift below it) keeps out.
 
     Parameters
     ----------
@@ -171,7 +178,10 @@ def plate_shift(camera, centres: NDArray[np.float64], normal: NDArray[np.float64
     finite = np.all(np.isfinite(residual), axis=1)
     if not finite.any():
         return np.zeros_like(residual)
-    return residual - np.median(residual[finite], axis=0)
+    drift = residual - np.median(residual[finite], axis=0)
+    length = np.linalg.norm(drift, axis=1, keepdims=True)
+    # soft threshold: continuous in the drift, zero within the centroid's scatter
+    return drift * np.maximum(0.0, 1.0 - SHIFT_DEADBAND_PX / np.maximum(length, 1e-12))
 
 
 def periodogram_rate(t: NDArray[np.float64], angle: NDArray[np.float64], *, low: float = 10.0,
