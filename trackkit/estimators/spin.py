@@ -6,7 +6,9 @@ normal ``n`` from the attitude fit, ``(e1, e2, n)`` a fixed right-handed basis) 
 through the calibrated camera and the image is sampled there. This maps the tilted, moving disc
 back to a circle exactly (no affine approximation), so the angle of the line is measured in one
 fixed frame for every frame. The line is a diameter: it looks the same after half a turn, so its
-angle is the phase of the second angular harmonic of the ring profile (mod pi).
+angle is the phase of the second angular harmonic of the ring profile (mod pi). Where the image
+shows the plate away from where the camera model projects it (a calibrated fisheye extrapolated
+towards the image corners), :func:`plate_shift` moves the annulus onto the observed plate.
 
 Angles are unwrapped against the rate predicted from a periodogram of ``exp(2 i theta)``
 (the spectral estimate, kept as a cross-check), then fitted with a straight line against the
