@@ -6,7 +6,9 @@ normal ``n`` from the attitude fit, ``(e1, e2, n)`` a fixed right-handed basis) 
 through the calibrated camera and the image is sampled there. This maps the tilted, moving disc
 back to a circle exactly (no affine approximation), so the angle of the line is measured in one
 fixed frame for every frame. The line is a diameter: it looks the same after half a turn, so its
-angle is the phase of the second angular harmonic of the ring profile (mod pi).
+angle is the phase of the second angular harmonic of the ring profile (mod pi). Where the image
+shows the plate away from where the camera model projects it (a calibrated fisheye extrapolated
+towards the image corners), :func:`plate_shift` moves the annulus onto the observed plate.
 
 Angles are unwrapped against the rate predicted from a periodogram of ``exp(2 i theta)``
 (the spectral estimate, kept as a cross-check), then fitted with a straight line against the
@@ -23,9 +25,15 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import plane_basis
+from .geometry import plane_basis, silhouette_centroid_offsets
 
-__all__ = ["SpinFit", "line_angles", "fit_spin", "periodogram_rate"]
+__all__ = ["SpinFit", "line_angles", "plate_shift", "fit_spin", "periodogram_rate"]
+
+#: Part of the plate shift (:func:`plate_shift`) left to the camera model, px: the silhouette
+#: centroid's frame-to-frame scatter about its constant offset is ~0.3 px with the true cameras,
+#: and shifting by that much only moved the annulus by its noise (sample median spin error 0.23
+#: -> 0.31 %); a mapping error worth correcting is pixels (4-5 px on sample_105's ground camera).
+SHIFT_DEADBAND_PX = 0.5
 
 #: Height of the flight plate's underside above the disc's centre of mass, as a fraction of the
 #: diameter (default driver profile: about 4 mm for 211 mm).
@@ -66,7 +74,8 @@ class SpinFit:
 
 def line_angles(images: NDArray[np.uint8], origin: tuple[int, int], scale: float, camera,
                 centres: NDArray[np.float64], normal: NDArray[np.float64], diameter: float,
-                plate_fraction: tuple[float, float] = (0.15, 0.7)) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                plate_fraction: tuple[float, float] = (0.15, 0.7),
+                shift: NDArray[np.float64] | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Angle of the plate line in each frame, in the plane basis of ``normal``.
 
     Parameters
@@ -81,6 +90,11 @@ def line_angles(images: NDArray[np.uint8], origin: tuple[int, int], scale: float
     centres : ndarray, shape (N, 3), field m
     normal : ndarray, shape (3,)
     diameter : float, m
+    plate_fraction : (float, float)
+        Inner and outer radius of the sampled annulus, as fractions of the flight plate's radius.
+    shift : ndarray, shape (N, 2), full-resolution px, optional
+        Added to every projected sample of a frame: where the image puts the plate against where
+        the camera model puts it (:func:`plate_shift`). None = no shift.
 
     Returns
     -------
@@ -96,10 +110,16 @@ def line_angles(images: NDArray[np.uint8], origin: tuple[int, int], scale: float
     ring = (rhos[:, None, None] * (np.cos(thetas)[None, :, None] * basis[0] + np.sin(thetas)[None, :, None] * basis[1])
             + PLATE_Z * diameter * basis[2]).reshape(-1, 3)
     n = images.shape[0]
+    if shift is not None:
+        shift = np.asarray(shift, dtype=float)
+        if shift.shape != (n, 2):
+            raise ValueError(f"shift: expected shape ({n}, 2) (one pixel offset per frame), got {shift.shape}")
     angle = np.full(n, np.nan)
     strength = np.full(n, np.nan)
     for i in range(n):
         px = camera.project(centres[i] + ring)
+        if shift is not None and np.all(np.isfinite(shift[i])):
+            px = px + shift[i]
         wx = (px[:, 0] - origin[0] + 0.5) * scale - 0.5
         wy = (px[:, 1] - origin[1] + 0.5) * scale - 0.5
         h, w = images.shape[1:3]
@@ -115,6 +135,55 @@ def line_angles(images: NDArray[np.uint8], origin: tuple[int, int], scale: float
         angle[i] = (-np.angle(z) / 2 + np.pi / 2) % np.pi
         strength[i] = 2 * abs(z) / vals.size / max(float(vals.mean()), 1.0)
     return angle, strength
+
+
+def plate_shift(camera, centres: NDArray[np.float64], normal: NDArray[np.float64], diameter: float,
+                observed: NDArray[np.float64]) -> NDArray[np.float64]:
+    """How far the image moves the plate from where the camera model puts it, per frame, in px.
+
+    The sampled annulus is only a few pixels across on the ground camera (the plate's image is
+    10-20 px across its short axis at 50-60 deg off axis), and a line angle moves by degrees when
+    the annulus is a pixel off the plate. A calibrated fisheye whose views did not reach the
+    image's corners extrapolates its distortion there: sample_105's ground camera projects the
+    disc 4-5 px from where its image is at 57-59 deg off axis (the true lens: 0.03 px), which
+    turned the line angles of the last frames into noise and biased the rate (8.8 % on
+    sample_105/01). The silhouette centroid shows where the plate is: the observed centroid minus
+    the one the model predicts (:func:`.geometry.silhouette_centroid_offsets`) is that error, plus
+    the detector's own offset, which is about constant over a throw (0.5-1 px also with the true
+    cameras, where shifting by it made sample_103/01's rate 2.6 % low instead of 0.4 %). So the
+    median over the frames is taken off: what is left is the part that drifts as the disc crosses
+    the image, the mapping's error, plus the centroid's scatter, which the shift's length less
+    :data:`SHIFT_DEADBAND_PX` (and no shift below it) keeps out.
+
+    Parameters
+    ----------
+    camera : calibration.Camera
+    centres : ndarray, shape (N, 3), field m
+        Disc centres (the motion fit's).
+    normal : ndarray, shape (3,) or (N, 3)
+        Top normal(s).
+    diameter : float, m
+    observed : ndarray, shape (N, 2), full-resolution px
+        Silhouette centroids (``DiscObservations.centre``); NaN where not measured.
+
+    Returns
+    -------
+    ndarray, shape (N, 2), px
+        For :func:`line_angles`; NaN where either centroid is missing (no shift there), zeros
+        when no frame has both.
+    """
+    centres = np.asarray(centres, dtype=float).reshape(-1, 3)
+    observed = np.asarray(observed, dtype=float)
+    if observed.shape != (centres.shape[0], 2):
+        raise ValueError(f"observed: expected shape ({centres.shape[0]}, 2) like centres, got {observed.shape}")
+    residual = observed - (camera.project(centres) + silhouette_centroid_offsets(camera, centres, normal, diameter))
+    finite = np.all(np.isfinite(residual), axis=1)
+    if not finite.any():
+        return np.zeros_like(residual)
+    drift = residual - np.median(residual[finite], axis=0)
+    length = np.linalg.norm(drift, axis=1, keepdims=True)
+    # soft threshold: continuous in the drift, zero within the centroid's scatter
+    return drift * np.maximum(0.0, 1.0 - SHIFT_DEADBAND_PX / np.maximum(length, 1e-12))
 
 
 def periodogram_rate(t: NDArray[np.float64], angle: NDArray[np.float64], *, low: float = 10.0,
