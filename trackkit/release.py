@@ -596,6 +596,55 @@ def _motion_parameters(motion, values, cov, readmitted, dropped, curved: bool = 
             "yaw_deg": _measured("yaw_deg", math.degrees(values[2]), math.degrees(math.sqrt(cov[2, 2])), prov)}
 
 
+def _precessed_spin(obs, sel, camera, motion, attitude, values, spin_rate, spin_direction, diameter, disc, wind):
+    """The spin refitted from the plate line sampled in the disc's predicted plane at each frame.
+
+    Parameters
+    ----------
+    obs : DiscObservations
+        The ground camera's.
+    sel : ndarray, shape (N,), int
+        Its clean frames (indices into ``obs``).
+    camera : calibration.Camera
+    motion : MotionFit
+        The final motion fit (positions and the camera's clock).
+    attitude : AttitudeFit
+        The precession-corrected attitude: its ``normal`` is the release normal.
+    values : ndarray, shape (3,)
+        Speed (m/s), pitch and yaw (rad) of ``motion``.
+    spin_rate : float
+        The first pass's rate, rad/s (for the precession, which depends on it weakly).
+    spin_direction : int
+        The first pass's direction (+1, -1).
+    diameter : float, m
+    disc : simcore.Disc
+    wind : simcore.Wind or None
+
+    Returns
+    -------
+    (SpinFit, ndarray of shape (N,)) or None
+        The refit and its line angles (rad, each in its frame's plane basis); None (logged) when
+        the release cannot be simulated or the refit fails or disagrees in direction with the
+        first pass (that one is then kept).
+    """
+    height = float(motion.p0[2]) if np.all(np.isfinite(motion.p0)) else simcore.DEFAULT_RELEASE_HEIGHT
+    release = _fitted_release(values, spin_rate, attitude, height, spin_direction, "precessing-plane spin refit")
+    if release is None:
+        return None
+    t = obs.pts[sel] - motion.tau[camera.name]
+    normals = np.einsum("nij,j->ni", normal_rotations(disc, release, t, wind), attitude.normal)
+    crops = obs.crops
+    angle, _ = line_angles(crops["images"][sel], crops["origin"], crops["scale"], camera, motion.position(t),
+                           normals, diameter)
+    spin = fit_spin(t, angle, float(np.median(np.diff(obs.pts))))
+    lo, hi = PLAUSIBLE["spin_radps"]
+    if not (spin.ok and lo <= spin.rate <= hi and spin.direction == spin_direction):
+        log.warning("precessing-plane spin refit rejected (%s; rate %.1f rad/s, direction %+d): first pass kept",
+                    spin.message or "implausible or reversed", spin.rate, spin.direction)
+        return None
+    return spin, angle
+
+
 def _attitude_data(tracks, observations, windows, role_of, motion):
     """Per camera the clean detections after the release with the motion fit's positions.
 
@@ -886,6 +935,21 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
                                          diameter, disc, wind, iterations=1)
     if attitude is not None:
         attitude = _plausible_attitude(attitude)
+        if attitude.ok and plate is not None:
+            # the plate line again, sampled in the plane of the disc as it precesses (the first
+            # pass held the silhouettes' mean normal over the window: full_201/05 spun 0.61 %
+            # slow so, 0.18 % with the true normal per frame)
+            again = _precessed_spin(observations["ground"], windows["ground"], cameras["ground"], motion, attitude,
+                                    values, params["spin_radps"].value, spin_direction, diameter, disc, wind)
+            if again is not None:
+                spin, angle = again
+                prov = (f"ground camera plate line in the precessing disc plane, {spin.frames} frames, line fit vs "
+                        f"time (rms {math.degrees(spin.rms):.1f} deg), periodogram {spin.spectral_rate:.1f} rad/s")
+                params["spin_radps"] = _measured("spin_radps", spin.rate, spin.rate_sigma, prov)
+                fpr = 2 * math.pi / spin.rate / float(np.median(np.diff(observations["ground"].pts)))
+                params["spin_frames_per_rev"] = _measured("spin_frames_per_rev", fpr,
+                                                          fpr * spin.rate_sigma / spin.rate, prov)
+                plate = (plate[0], angle)
         if attitude.ok:
             # nose is relative to the velocity: the launch angle's uncertainty adds to it
             h = 1e-4

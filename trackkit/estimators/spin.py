@@ -79,7 +79,10 @@ def line_angles(images: NDArray[np.uint8], origin: tuple[int, int], scale: float
         Working scale of the crops.
     camera : calibration.Camera
     centres : ndarray, shape (N, 3), field m
-    normal : ndarray, shape (3,)
+    normal : ndarray, shape (3,) or (N, 3)
+        The disc's top normal, one for all frames or one per frame (the normal precesses
+        several degrees over a fit window: a plate sampled in a plane that is not the disc's
+        turns slower or faster than the disc).
     diameter : float, m
 
     Returns
@@ -89,17 +92,21 @@ def line_angles(images: NDArray[np.uint8], origin: tuple[int, int], scale: float
         Relative depth of the line (second-harmonic amplitude over the mean level); NaN where
         the plate left the crop.
     """
-    basis = plane_basis(normal)
+    n = images.shape[0]
+    normal = np.asarray(normal, dtype=float)
+    if normal.shape not in ((3,), (n, 3)):
+        raise ValueError(f"normal must have shape (3,) or ({n}, 3), got {normal.shape}")
+    basis = plane_basis(np.broadcast_to(normal, (n, 3)))  # (N, 3, 3)
     radius = diameter / 2 * 0.8  # the flight plate inside the rim
     thetas = np.linspace(0.0, 2 * np.pi, 180, endpoint=False)
     rhos = np.linspace(plate_fraction[0], plate_fraction[1], 8) * radius
-    ring = (rhos[:, None, None] * (np.cos(thetas)[None, :, None] * basis[0] + np.sin(thetas)[None, :, None] * basis[1])
-            + PLATE_Z * diameter * basis[2]).reshape(-1, 3)
-    n = images.shape[0]
+    rings = (rhos[None, :, None, None] * (np.cos(thetas)[None, None, :, None] * basis[:, None, None, 0]
+                                          + np.sin(thetas)[None, None, :, None] * basis[:, None, None, 1])
+             + PLATE_Z * diameter * basis[:, None, None, 2]).reshape(n, -1, 3)
     angle = np.full(n, np.nan)
     strength = np.full(n, np.nan)
     for i in range(n):
-        px = camera.project(centres[i] + ring)
+        px = camera.project(centres[i] + rings[i])
         wx = (px[:, 0] - origin[0] + 0.5) * scale - 0.5
         wy = (px[:, 1] - origin[1] + 0.5) * scale - 0.5
         h, w = images.shape[1:3]
