@@ -408,46 +408,6 @@ def test_attitude_data_rejects_a_correction_of_the_wrong_shape():
         AttitudeData(cam, np.zeros((3, 3)), np.zeros((3, 2)), np.zeros((3, 2, 2)), correction=np.zeros((2, 2, 2)))
 
 
-def test_motion_covariance_counts_correlated_frames():
-    """Consecutive frames' errors that are correlated (AR(1), rho 0.8) average down far less
-    than independent ones: over repeated straight-line fits the sandwich with the residuals' own
-    lag-1 correlation (``residual_correlation_meat``) gives about the scatter of the fitted
-    slope, where ``(J^T J)^-1`` alone is several times too small; with independent errors the
-    two agree."""
-    from types import SimpleNamespace
-
-    from trackkit.estimators.motion import residual_correlation_meat
-    rng = np.random.default_rng(3)
-    n = 36
-    t = np.arange(n) / 240.0
-    track = SimpleNamespace(pts=t)
-    jac = np.zeros((2 * n, 2))
-    jac[0::2, 0] = 1.0  # u = a + b t, v residuals carry no parameter
-    jac[1::2, 0] = 0.0
-    jac[0::2, 1] = t
-    inv = np.linalg.inv(jac.T @ jac)
-    for rho, lo, hi in ((0.8, 0.6, 1.4), (0.0, 0.8, 1.25)):
-        slopes, naive, sandwich = [], [], []
-        for _ in range(400):
-            e = np.empty(n)
-            e[0] = rng.normal()
-            for i in range(1, n):
-                e[i] = rho * e[i - 1] + math.sqrt(1 - rho ** 2) * rng.normal()
-            y = np.zeros(2 * n)
-            y[0::2] = e
-            y[1::2] = rng.normal(size=n)
-            coef = inv @ jac.T @ y
-            r = y - jac @ coef
-            slopes.append(coef[1])
-            naive.append(math.sqrt(inv[1, 1]))
-            cov = inv @ residual_correlation_meat(jac, r, [(0, track)]) @ inv
-            sandwich.append(math.sqrt(cov[1, 1]))
-        scatter = float(np.std(slopes))
-        assert lo < float(np.median(sandwich)) / scatter < hi
-        if rho > 0:
-            assert float(np.median(naive)) / scatter < 0.5
-
-
 def test_plate_line_angles_accept_one_normal_per_frame():
     from trackkit.estimators.spin import line_angles
     rng = np.random.default_rng(5)

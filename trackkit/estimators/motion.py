@@ -250,19 +250,7 @@ def fit_motion(tracks: list[CameraTrackData], *, release_height: float = 1.5,
         jtj_inv = np.linalg.pinv(sol.jac.T @ sol.jac)
     except np.linalg.LinAlgError:
         jtj_inv = np.full((x.size, x.size), np.nan)
-    # consecutive frames' centroid errors are not independent (a blob's shading or a neighbour
-    # biases a stretch of frames alike): the sandwich with each camera's measured lag-1
-    # correlation instead of (J^T J)^-1 alone
-    blocks, starts = [], 0
-    for tr in tracks:
-        n = len(tr.pts)
-        blocks.append((starts, tr))
-        starts += 2 * n
-        if size_weight > 0 and len(tracks) == 1 and np.any(np.isfinite(tr.major)):
-            starts += int(np.sum(np.isfinite(tr.major)))
-        starts += 1
-    meat = residual_correlation_meat(sol.jac, r, blocks)
-    cov = jtj_inv @ meat @ jtj_inv * max(chi2, 1.0)
+    cov = jtj_inv * max(chi2, 1.0)
     rms = {}
     used = {}
     nrms = {}
@@ -285,55 +273,6 @@ def fit_motion(tracks: list[CameraTrackData], *, release_height: float = 1.5,
     return MotionFit(x[0:3].copy(), x[3:6].copy(), x[6:9].copy(),
                      {n: float(x[9 + k]) for k, n in enumerate(names)}, cov, rms, chi2, used, ok, message,
                      nrms, shift, curvature)
-
-
-#: Largest lag-1 correlation of a camera's normalised residuals the covariance assumes.
-MAX_RESIDUAL_CORRELATION = 0.9
-
-
-def residual_correlation_meat(jac: NDArray[np.float64], residuals: NDArray[np.float64], blocks: list) -> NDArray[np.float64]:
-    """``J^T C J`` with ``C`` each camera's AR(1) correlation of consecutive frames' residuals.
-
-    Per camera and image axis the lag-1 correlation ``rho = sum r_i r_{i+1} / sum r_i^2`` of the
-    normalised residuals (not mean-removed: an offset common to the track is exactly what the
-    frames do not average down), clipped to ``[0, MAX_RESIDUAL_CORRELATION]``, correlates frames
-    ``k`` apart by ``rho^k``; rows outside the cameras' pixel residuals (priors, sizes) stay
-    independent. With every ``rho = 0`` this is ``J^T J`` and the sandwich
-    ``(J^T J)^-1 J^T C J (J^T J)^-1`` the usual covariance.
-
-    Parameters
-    ----------
-    jac : ndarray, shape (M, P)
-        Jacobian of the weighted residuals.
-    residuals : ndarray, shape (M,)
-        Weighted residuals at the solution.
-    blocks : list of (int, CameraTrackData)
-        Per camera the row of its first pixel residual; its ``2 N`` pixel residuals follow as
-        ``(u_0, v_0, u_1, v_1, ...)``.
-
-    Returns
-    -------
-    ndarray, shape (P, P)
-    """
-    meat = jac.T @ jac
-    for start, tr in blocks:
-        n = len(tr.pts)
-        if n < 3:
-            continue
-        # frames apart in units of the camera's frame period (a dropped frame counts)
-        steps = np.diff(tr.pts)
-        period = float(np.median(steps)) if np.all(steps > 0) else 1.0
-        lag = np.abs(np.rint((tr.pts[:, None] - tr.pts[None, :]) / period))
-        for axis in range(2):
-            rows = start + axis + 2 * np.arange(n)
-            r = residuals[rows]
-            denom = float(r @ r)
-            rho = float(np.clip(r[1:] @ r[:-1] / denom, 0.0, MAX_RESIDUAL_CORRELATION)) if denom > 0 else 0.0
-            if rho <= 0:
-                continue
-            j = jac[rows]
-            meat += j.T @ (rho ** lag - np.eye(n)) @ j
-    return meat
 
 
 def _major_scale(camera, points: NDArray[np.float64]) -> NDArray[np.float64]:
