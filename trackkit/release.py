@@ -622,8 +622,9 @@ def _precessed_spin(obs, sel, camera, motion, attitude, values, spin_rate, spin_
 
     Returns
     -------
-    (SpinFit, ndarray of shape (N,)) or None
-        The refit and its line angles (rad, each in its frame's plane basis); None (logged) when
+    (SpinFit, ndarray of shape (N,), ndarray of shape (N, 3)) or None
+        The refit, its line angles (rad, each in its frame's plane basis) and those frames'
+        normals; None (logged) when
         the release cannot be simulated or the refit fails or disagrees in direction with the
         first pass (that one is then kept).
     """
@@ -642,7 +643,7 @@ def _precessed_spin(obs, sel, camera, motion, attitude, values, spin_rate, spin_
         log.warning("precessing-plane spin refit rejected (%s; rate %.1f rad/s, direction %+d): first pass kept",
                     spin.message or "implausible or reversed", spin.rate, spin.direction)
         return None
-    return spin, angle
+    return spin, angle, normals
 
 
 def _attitude_data(tracks, observations, windows, role_of, motion):
@@ -867,7 +868,7 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
 
     # ------------------------------------------------------------------ spin
     spin_direction = 0
-    plate = None  # (frames of the ground observations, line angle in the plane basis)
+    plate = None  # (frames of the ground observations, line angle, (N, 3) normal of its plane basis)
     if "ground" in windows and attitude is not None and attitude.ok:
         obs = observations["ground"]
         sel = windows["ground"]
@@ -891,7 +892,7 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
             params["spin_frames_per_rev"] = _measured("spin_frames_per_rev", fpr,
                                                       fpr * spin.rate_sigma / spin.rate, prov)
             spin_direction = spin.direction
-            plate = (obs.frames[sel], angle)
+            plate = (obs.frames[sel], angle, np.tile(attitude.normal, (sel.size, 1)))
         else:
             for name in ("spin_radps", "spin_frames_per_rev"):
                 params[name] = _missing(name, spin.message)
@@ -942,14 +943,14 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
             again = _precessed_spin(observations["ground"], windows["ground"], cameras["ground"], motion, attitude,
                                     values, params["spin_radps"].value, spin_direction, diameter, disc, wind)
             if again is not None:
-                spin, angle = again
+                spin, angle, normals = again
                 prov = (f"ground camera plate line in the precessing disc plane, {spin.frames} frames, line fit vs "
                         f"time (rms {math.degrees(spin.rms):.1f} deg), periodogram {spin.spectral_rate:.1f} rad/s")
                 params["spin_radps"] = _measured("spin_radps", spin.rate, spin.rate_sigma, prov)
                 fpr = 2 * math.pi / spin.rate / float(np.median(np.diff(observations["ground"].pts)))
                 params["spin_frames_per_rev"] = _measured("spin_frames_per_rev", fpr,
                                                           fpr * spin.rate_sigma / spin.rate, prov)
-                plate = (plate[0], angle)
+                plate = (plate[0], angle, normals)
         if attitude.ok:
             # nose is relative to the velocity: the launch angle's uncertainty adds to it
             h = 1e-4
@@ -1009,10 +1010,11 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
                 across *= diameter / 2 / max(float(np.linalg.norm(across)), 1e-12)
                 overlays["roll_line"] = cameras[role].project(np.stack([motion.p0 - across, motion.p0 + across]))
                 if role == "ground" and plate is not None:
-                    basis = plane_basis(attitude.normal)
                     lines = np.full((obs.frames.size, 2, 2), np.nan)
                     index = {int(f): i for i, f in enumerate(obs.frames)}
-                    for f, line_angle, p in zip(plate[0], plate[1], pos[np.isin(obs.frames, plate[0])]):
+                    # each angle in the plane basis it was measured in
+                    for f, line_angle, basis, p in zip(plate[0], plate[1], plane_basis(plate[2]),
+                                                       pos[np.isin(obs.frames, plate[0])]):
                         if math.isfinite(line_angle):
                             d = 0.8 * diameter / 2 * (math.cos(line_angle) * basis[0] + math.sin(line_angle) * basis[1])
                             lines[index[int(f)]] = cameras[role].project(np.stack([p - d, p + d]))
