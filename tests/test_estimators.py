@@ -488,3 +488,18 @@ def test_attitude_data_rejects_a_correction_of_the_wrong_shape():
     cam = _rig()["ground"]
     with pytest.raises(ValueError, match="correction"):
         AttitudeData(cam, np.zeros((3, 3)), np.zeros((3, 2)), np.zeros((3, 2, 2)), correction=np.zeros((2, 2, 2)))
+
+
+def test_plate_line_angles_accept_one_normal_per_frame():
+    from trackkit.estimators.spin import line_angles
+    rng = np.random.default_rng(5)
+    camera = _rig()["ground"]
+    images = rng.integers(0, 255, (4, 540, 960), dtype=np.uint8)
+    centres = np.array([[0.35 + 0.05 * i, 0.1, 1.5] for i in range(4)])
+    normal = np.array([0.1, -0.05, 1.0]) / np.linalg.norm([0.1, -0.05, 1.0])
+    one, _ = line_angles(images, (0, 0), 1.0, camera, centres, normal, 0.211)
+    each, _ = line_angles(images, (0, 0), 1.0, camera, centres, np.tile(normal, (4, 1)), 0.211)
+    assert np.all(np.isfinite(one))
+    assert np.array_equal(one, each)
+    with pytest.raises(ValueError, match="normal must have shape"):
+        line_angles(images, (0, 0), 1.0, camera, centres, np.tile(normal, (3, 1)), 0.211)
