@@ -78,18 +78,18 @@ FIT_WINDOW = 0.15
 COVERAGE_FACTORS = {
     "speed_mps": 3.55,
     "pitch_deg": 5.999,
-    "nose_deg": 2.852,
+    "nose_deg": 2.865,
     "roll_deg": 5.17,
     "yaw_deg": 3.927,
-    "spin_radps": 4.122,
-    "spin_frames_per_rev": 4.014,
+    "spin_radps": 3.188,
+    "spin_frames_per_rev": 3.178,
 }
 #: Model error (1-sigma, CSV units) added in quadrature to a fit's sigma before the coverage
 #: factor: the error the fits' covariances do not carry (the speed's shading bias; nose carries
 #: the ground camera's silhouette bias), calibrated with the factor by the rule above (69
-#: training throws of 18 sessions, session 6). Pitch, roll and yaw came out narrowest with no
+#: training throws of 18 sessions; recalibrated in session 7, code key 2c2e57f61236d391). Pitch, roll and yaw came out narrowest with no
 #: floor (all factor); none for the spin (its floor would be relative).
-MODEL_ERROR_FLOORS = {"speed_mps": 0.059, "nose_deg": 0.5109}
+MODEL_ERROR_FLOORS = {"speed_mps": 0.059, "nose_deg": 0.5016}
 
 
 @dataclass(frozen=True)
