@@ -417,12 +417,13 @@ def _measure_release(session: Session, throw: Throw, cameras: dict, calibration_
 
 def _drone_path(session: Session, throw: Throw, cameras: dict, extras: dict, release_xy, settings: ProcessSettings,
                 notes: list[str], review_copy: Path | None = None) -> tuple[DronePath | None, Any, str, Any]:
-    """(DronePath or None, ground map result or None, why not, teed review copy's Future or None).
+    """(DronePath or None, ground map result or None, why not, teed review copy or None).
 
     One decoding pass of the drone clip (:func:`trackkit.drone_path.track_drone_clip`): the
     ground control in frame 0, the registration and the tracking on the same decoded frames,
     and, with ``review_copy``, the recording's AV1 copy encoded from them by the review encoder
-    process (a Future of its path).
+    process (a Future of its path; the path itself when the pass encoded it; :func:`_review_copy`
+    takes either).
     """
     video = throw.videos.get("drone")
     if video is None:
@@ -1222,11 +1223,8 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
     # ---- the throw's recording
     if settings.recording:
         clock = time.perf_counter()
-        copies = {}
-        if drone_copy is not None:
-            drone_copy = _review_copy(throw.id, "drone", drone_copy, near_copies.encoder)
-        if drone_copy is not None:
-            copies["drone"] = drone_copy
+        drone_copy = _review_copy(throw.id, "drone", drone_copy, near_copies.encoder)
+        copies = {"drone": drone_copy} if drone_copy is not None else {}
         copies.update(near_copies.results())
         timings["review_copies_wait_s"] = time.perf_counter() - clock
         recording = _write_throw_recording(context, throw, session, cameras, measurement, path, drone_reason, ground,

@@ -596,6 +596,57 @@ def _motion_parameters(motion, values, cov, readmitted, dropped, curved: bool = 
             "yaw_deg": _measured("yaw_deg", math.degrees(values[2]), math.degrees(math.sqrt(cov[2, 2])), prov)}
 
 
+def _plate_line_spin(obs, sel, camera, t, centres, normals, diameter):
+    """The spin from the ground camera's plate line, sampled in the plane of ``normals``.
+
+    Parameters
+    ----------
+    obs : DiscObservations
+        The ground camera's.
+    sel : ndarray, shape (N,), int
+        Its clean frames (indices into ``obs``).
+    camera : calibration.Camera
+    t : ndarray, shape (N,), s
+        The frames' times since release.
+    centres : ndarray, shape (N, 3), field m
+        The disc's centres at those times (the motion fit's).
+    normals : ndarray, shape (3,) or (N, 3)
+        The disc's top normal, one or one per frame.
+    diameter : float, m
+
+    Returns
+    -------
+    spin : SpinFit
+        Marked failed when its rate is outside the plausible range.
+    angle : ndarray, shape (N,), rad
+        The line angles in each frame's plane basis.
+    period : float, s
+        The camera's median frame period.
+    """
+    crops = obs.crops
+    # the annulus placed on the observed plate, not only where the camera model projects it
+    # (docs/estimators.md, "Spin with calibrated cameras")
+    shift = plate_shift(camera, centres, normals, diameter, obs.centre[sel])
+    angle, _ = line_angles(crops["images"][sel], crops["origin"], crops["scale"], camera, centres, normals,
+                           diameter, shift=shift)
+    period = float(np.median(np.diff(obs.pts)))
+    spin = fit_spin(t, angle, period)
+    lo, hi = PLAUSIBLE["spin_radps"]
+    if spin.ok and not lo <= spin.rate <= hi:
+        spin = dataclasses.replace(spin, ok=False, message=f"implausible spin {spin.rate:.0f} rad/s "
+                                   f"(outside {lo:g}..{hi:g})")
+    return spin, angle, period
+
+
+def _spin_parameters(spin, period: float, method: str) -> dict[str, Measured]:
+    """``spin_radps`` and ``spin_frames_per_rev`` from a plate-line fit (``period``: s per frame)."""
+    prov = (f"{method}, {spin.frames} frames, line fit vs time (rms {math.degrees(spin.rms):.1f} deg), "
+            f"periodogram {spin.spectral_rate:.1f} rad/s")
+    fpr = 2 * math.pi / spin.rate / period
+    return {"spin_radps": _measured("spin_radps", spin.rate, spin.rate_sigma, prov),
+            "spin_frames_per_rev": _measured("spin_frames_per_rev", fpr, fpr * spin.rate_sigma / spin.rate, prov)}
+
+
 def _precessed_spin(obs, sel, camera, motion, attitude, values, spin_rate, spin_direction, diameter, disc, wind):
     """The spin refitted from the plate line sampled in the disc's predicted plane at each frame.
 
@@ -622,11 +673,10 @@ def _precessed_spin(obs, sel, camera, motion, attitude, values, spin_rate, spin_
 
     Returns
     -------
-    (SpinFit, ndarray of shape (N,), ndarray of shape (N, 3)) or None
-        The refit, its line angles (rad, each in its frame's plane basis) and those frames'
-        normals; None (logged) when
-        the release cannot be simulated or the refit fails or disagrees in direction with the
-        first pass (that one is then kept).
+    (SpinFit, ndarray of shape (N,), ndarray of shape (N, 3), float) or None
+        The refit, its line angles (rad, each in its frame's plane basis), those frames'
+        normals and the frame period (s); None (logged) when the release cannot be simulated or
+        the refit fails or disagrees in direction with the first pass (that one is then kept).
     """
     height = float(motion.p0[2]) if np.all(np.isfinite(motion.p0)) else simcore.DEFAULT_RELEASE_HEIGHT
     release = _fitted_release(values, spin_rate, attitude, height, spin_direction, "precessing-plane spin refit")
@@ -634,19 +684,12 @@ def _precessed_spin(obs, sel, camera, motion, attitude, values, spin_rate, spin_
         return None
     t = obs.pts[sel] - motion.tau[camera.name]
     normals = np.einsum("nij,j->ni", normal_rotations(disc, release, t, wind), attitude.normal)
-    crops = obs.crops
-    centres = motion.position(t)
-    # the annulus on the observed plate, as in the first pass
-    shift = plate_shift(camera, centres, normals, diameter, obs.centre[sel])
-    angle, _ = line_angles(crops["images"][sel], crops["origin"], crops["scale"], camera, centres, normals,
-                           diameter, shift=shift)
-    spin = fit_spin(t, angle, float(np.median(np.diff(obs.pts))))
-    lo, hi = PLAUSIBLE["spin_radps"]
-    if not (spin.ok and lo <= spin.rate <= hi and spin.direction == spin_direction):
+    spin, angle, period = _plate_line_spin(obs, sel, camera, t, motion.position(t), normals, diameter)
+    if not (spin.ok and spin.direction == spin_direction):
         log.warning("precessing-plane spin refit rejected (%s; rate %.1f rad/s, direction %+d): first pass kept",
-                    spin.message or "implausible or reversed", spin.rate, spin.direction)
+                    spin.message or "reversed", spin.rate, spin.direction)
         return None
-    return spin, angle, normals
+    return spin, angle, normals, period
 
 
 def _attitude_data(tracks, observations, windows, role_of, motion):
@@ -877,26 +920,9 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
         sel = windows["ground"]
         cam = cameras["ground"]
         t = obs.pts[sel] - motion.tau[cam.name]
-        pos = motion.position(t)
-        crops = obs.crops
-        # the annulus placed on the observed plate, not only where the camera model projects it
-        # (docs/estimators.md, "Spin with calibrated cameras")
-        shift = plate_shift(cam, pos, attitude.normal, diameter, obs.centre[sel])
-        angle, strength = line_angles(crops["images"][sel], crops["origin"], crops["scale"], cam, pos,
-                                      attitude.normal, diameter, shift=shift)
-        period = float(np.median(np.diff(obs.pts)))
-        spin = fit_spin(t, angle, period)
-        lo, hi = PLAUSIBLE["spin_radps"]
-        if spin.ok and not lo <= spin.rate <= hi:
-            spin = dataclasses.replace(spin, ok=False, message=f"implausible spin {spin.rate:.0f} rad/s "
-                                       f"(outside {lo:g}..{hi:g})")
+        spin, angle, period = _plate_line_spin(obs, sel, cam, t, motion.position(t), attitude.normal, diameter)
         if spin.ok:
-            prov = (f"ground camera plate line, {spin.frames} frames, line fit vs time (rms "
-                    f"{math.degrees(spin.rms):.1f} deg), periodogram {spin.spectral_rate:.1f} rad/s")
-            params["spin_radps"] = _measured("spin_radps", spin.rate, spin.rate_sigma, prov)
-            fpr = 2 * math.pi / spin.rate / period
-            params["spin_frames_per_rev"] = _measured("spin_frames_per_rev", fpr,
-                                                      fpr * spin.rate_sigma / spin.rate, prov)
+            params.update(_spin_parameters(spin, period, "ground camera plate line"))
             spin_direction = spin.direction
             plate = (obs.frames[sel], angle, np.tile(attitude.normal, (sel.size, 1)))
         else:
@@ -949,13 +975,8 @@ def measure_release(throw_dir, cameras: dict, *, release_height: float = 1.5, ha
             again = _precessed_spin(observations["ground"], windows["ground"], cameras["ground"], motion, attitude,
                                     values, params["spin_radps"].value, spin_direction, diameter, disc, wind)
             if again is not None:
-                spin, angle, normals = again
-                prov = (f"ground camera plate line in the precessing disc plane, {spin.frames} frames, line fit vs "
-                        f"time (rms {math.degrees(spin.rms):.1f} deg), periodogram {spin.spectral_rate:.1f} rad/s")
-                params["spin_radps"] = _measured("spin_radps", spin.rate, spin.rate_sigma, prov)
-                fpr = 2 * math.pi / spin.rate / float(np.median(np.diff(observations["ground"].pts)))
-                params["spin_frames_per_rev"] = _measured("spin_frames_per_rev", fpr,
-                                                          fpr * spin.rate_sigma / spin.rate, prov)
+                spin, angle, normals, period = again
+                params.update(_spin_parameters(spin, period, "ground camera plate line in the precessing disc plane"))
                 plate = (plate[0], angle, normals)
         if attitude.ok:
             # nose is relative to the velocity: the launch angle's uncertainty adds to it

@@ -1350,6 +1350,11 @@ REVIEW_ENCODER_OPTIONS = {"svtav1-params": "lp=1:aq-mode=0"}
 REVIEW_KEYFRAME_INTERVAL = 2.0
 
 
+def _copy_origin(info: VideoInfo) -> Fraction:
+    """The source's stream origin on its own tick grid, s: where a review copy's clock starts."""
+    return round(Fraction(info.start_time) / info.time_base) * info.time_base
+
+
 def review_copy_writer(info: VideoInfo, dst: PathLike, *, max_width: int, codec: Literal["av1", "h264"] = "av1",
                        crf: int | None = None, preset: str | None = None) -> tuple[VideoWriter, Fraction]:
     """(writer, origin) for a review copy of the video `info` describes.
@@ -1383,7 +1388,7 @@ def review_copy_writer(info: VideoInfo, dst: PathLike, *, max_width: int, codec:
     dst_path = Path(dst)
     if dst_path.resolve() == info.path.resolve():
         raise ValueError(f"{dst_path}: the review copy would overwrite its source")
-    origin = round(Fraction(info.start_time) / info.time_base) * info.time_base
+    origin = _copy_origin(info)
     writer = VideoWriter(dst_path, fps, codec=codec, crf=crf, preset=preset, time_base=info.time_base,
                          max_width=max_width, gop=max(1, round(REVIEW_KEYFRAME_INTERVAL * fps)),
                          encoder_options=REVIEW_ENCODER_OPTIONS if _ENCODERS[codec] == "libsvtav1" else None)
@@ -1564,8 +1569,7 @@ class ReviewFrames:
         chosen = [(t, p) for t, p in zip(self._pts, self._pictures) if lo - half_tick <= t < hi - half_tick]
         if not chosen:
             raise ValueError(f"{dst}: no kept frame of {self.info.path} lies in {lo:.4f}..{hi:.4f} s")
-        origin = round(Fraction(self.info.start_time) / self.info.time_base) * self.info.time_base
-        tb = self.info.time_base
+        origin, tb = _copy_origin(self.info), self.info.time_base
         return [origin + round(t / tb) * tb for t, _ in chosen], [p for _, p in chosen]
 
 
