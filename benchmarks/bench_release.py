@@ -12,7 +12,7 @@ Groups: ``sample`` (the sample preset, right-handed backhand), ``full`` (the rea
 2704x1520 size), ``other`` (seeds, left-handed and forehand throws, other discs and colours
 the tests never use). Spin errors are relative (%).
 
-    .venv/bin/python benchmarks/bench_release.py [--sample 20] [--full 5] [--other 6] [--full-session PATH]
+    .venv/bin/python benchmarks/bench_release.py [--sample 20] [--full 10] [--other 6] [--full-session PATH]
 
 ``--calibrate 69`` instead measures the training sessions (never benchmarked) and prints the
 floors and factors for ``trackkit/release.py`` (``constants``): the narrowest that cover every
@@ -458,7 +458,7 @@ def _calibrate(cache: Path, count: int, render: bool, measured: Path | None = No
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sample", type=int, default=20, help="throws of the sample preset")
-    parser.add_argument("--full", type=int, default=5, help="throws at 2704x1520 (one session, seed 201)")
+    parser.add_argument("--full", type=int, default=10, help="throws at 2704x1520 (sessions of 5, seeds 201..)")
     parser.add_argument("--full-session", type=Path, default=None,
                         help="an existing full-size synthetic session to measure instead of rendering one")
     parser.add_argument("--other", type=int, default=6, help="left-handed/forehand/other-disc throws")
@@ -491,12 +491,17 @@ def main() -> None:
             rows += _measure_cached(args.measured, folder, "right", "backhand", timing=not args.no_timing)
     groups["sample"] = rows
     rows = []
-    if args.full:
-        # one session of `--full` throws (its 4K drone calibration footage is rendered once)
-        folder = args.full_session or _session(args.cache, "full_201", render, seed=201, throws=args.full,
-                                               preset="full")
-        if folder is not None:
-            rows += _measure_cached(args.measured, folder, "right", "backhand", timing=not args.no_timing)[:args.full]
+    if args.full and args.full_session is not None:
+        rows += _measure_cached(args.measured, args.full_session, "right", "backhand",
+                                timing=not args.no_timing)[:args.full]
+    elif args.full:
+        # sessions of 5 throws, seeds 201.. (each one's 4K drone calibration footage is rendered once)
+        for k in range(math.ceil(args.full / 5)):
+            n = min(5, args.full - 5 * k)
+            folder = _session(args.cache, f"full_{201 + k}", render, seed=201 + k, throws=n, preset="full")
+            if folder is not None:
+                rows += _measure_cached(args.measured, folder, "right", "backhand",
+                                        timing=not args.no_timing)[:n]
     groups["full"] = rows
     rows = []
     variants = [("left", "backhand", "cd1", "blue"), ("right", "forehand", "fd2", "pink"),
