@@ -25,7 +25,7 @@ _WORD = np.uint64(0xFFFFFFFF)
 _EIGHT, _TWO, _SIXTEEN = np.uint64(8), np.uint64(2), np.uint64(16)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _halve_plane(src, dst):  # pragma: no cover - compiled
     """2 x 2 means of one plane: ``src`` (2 H, >= W / 8) uint64 rows (eight samples a word,
     little endian; words past W / 8, the padding, unread), ``dst`` (H, W / 8) uint32 rows (four

@@ -1459,8 +1459,7 @@ class ReviewFrames:
         on one core (decoding the frame costs 1-5 ms); ``"AREA"`` (0.6 ms from 2704x1520, 0.9 ms
         from 3840x2160) keeps a few-pixel object visible. A yuv420p frame exactly twice the
         copy's size (the sample preset's 960x540 near and 1280x720 drone footage) is averaged
-        2 x 2 instead, whatever the filter (0.09-0.15 ms a frame against swscale's 0.22-0.30 ms), by
-        one compiled call that keeps the GIL (:func:`_halve_yuv420p`).
+        2 x 2 instead, whatever the filter (0.12-0.15 ms a frame against swscale's 0.22-0.30 ms).
 
     Notes
     -----
