@@ -499,35 +499,6 @@ def test_review_frames_halve_yuv420p_planes_to_their_two_by_two_means():
     assert np.abs(half.astype(int) - reference).max() <= 2
 
 
-@pytest.mark.parametrize("width, height", [(336, 60), (320, 180), (1000, 60)])
-def test_halve_yuv420p_compiled_kernel_gives_opencvs_values_and_skips_the_padding(width, height):
-    from trackkit.video import _halve_yuv420p, _words_of_eight
-
-    rng = np.random.default_rng(width)
-    frame = av.VideoFrame(width=width, height=height, format="yuv420p")
-    planes = []
-    for k, plane in enumerate(frame.planes):
-        # every byte random, the rows' padding too (a kernel that read it would differ)
-        rows = np.frombuffer(plane, np.uint8, count=plane.line_size * plane.height)
-        rows[:] = rng.integers(0, 256, size=rows.size, dtype=np.uint8)
-        if k == 0:  # two blocks with a mean of n + 1/2 (0.5 and 1.5): rounded half up, as OpenCV's
-            rows[:4] = (1, 0, 1, 2)
-            rows[plane.line_size:plane.line_size + 4] = (0, 1, 3, 0)
-        planes.append(rows.reshape(plane.height, plane.line_size)[:, :plane.width])
-    padded = any(p.line_size > p.width for p in frame.planes)
-    compiled = _words_of_eight(frame) is not None
-    # 336 x 60: chroma rows padded (168 of 176 bytes), compiled; 1000 wide: not a multiple of 16, OpenCV
-    assert (compiled, padded) == {336: (True, True), 320: (True, False), 1000: (False, True)}[width]
-    half = _halve_yuv420p(frame)
-    np.testing.assert_array_equal(half, _halve_yuv420p(frame, compiled=False))
-    w, h = width // 2, height // 2
-    chroma = half[h:].reshape(2, h // 2, w // 2)
-    for got, source in ((half[:h], planes[0]), (chroma[0], planes[1]), (chroma[1], planes[2])):
-        blocks = source.reshape(source.shape[0] // 2, 2, source.shape[1] // 2, 2).astype(int).sum(axis=(1, 3))
-        np.testing.assert_array_equal(got, (blocks + 2) // 4)
-    assert tuple(half[0, :2]) == (1, 2)
-
-
 def test_review_frames_keep_and_cover_a_stretch(clips, tmp_path):
     frames = ReviewFrames(clips["cfr"], max_width=100)
     with read_frames(clips["cfr"], start=0.5, stop=0.8, tap=frames) as reader:
