@@ -69,7 +69,6 @@ import logging
 import math
 import numbers
 import os
-import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from fractions import Fraction
@@ -1612,16 +1611,13 @@ def encode_review_pictures(info: VideoInfo, dst: PathLike, pictures, pts, *, max
     return probe(dst)
 
 
-def _halve_yuv420p(frame: av.VideoFrame, *, compiled: bool = True) -> np.ndarray:
+def _halve_yuv420p(frame: av.VideoFrame) -> np.ndarray:
     """A yuv420p frame at half its size, as one I420 array.
 
     Parameters
     ----------
     frame : av.VideoFrame
         yuv420p, with even width and height and both halves even.
-    compiled : bool, default True
-        Use the compiled kernel (:func:`trackkit._video_kernels.halve_planes`) where the planes
-        allow it (:func:`_words_of_eight`); False: OpenCV's (the same values).
 
     Returns
     -------
@@ -1631,50 +1627,14 @@ def _halve_yuv420p(frame: av.VideoFrame, *, compiled: bool = True) -> np.ndarray
 
     Notes
     -----
-    Each output sample is the mean of its 2 x 2 source samples, rounded half up (OpenCV's area
-    filter, whose exact 2x path is a few SIMD instructions per pixel): the filter an area or
-    bilinear downscale by two amounts to, at a third of the cost of PyAV's ``reformat`` at
-    960x540, where the review copy's tee was a visible part of a small throw's recording time.
-    The compiled kernel computes the same values in one call that keeps the GIL (0.13 ms a
-    960x540 frame); OpenCV releases it around each plane and the tee then waits for it behind
-    the drone thread (in the pipeline 0.13-1.05 ms of wall time a frame; session 8 in
-    docs/recordings.md).
+    Each output sample is the mean of its 2 x 2 source samples (OpenCV's area filter, whose
+    exact 2x path is a few SIMD instructions per pixel): the filter an area or bilinear downscale
+    by two amounts to, at a third of the cost of PyAV's ``reformat`` at 960x540, where the
+    review copy's tee was a visible part of a small throw's recording time.
     """
     w, h = frame.width // 2, frame.height // 2
     out = np.empty((h * 3 // 2, w), dtype=np.uint8)
     chroma = out[h:].reshape(2, h // 2, w // 2)  # I420: U then V, each (h/2, w/2) packed
-    targets = (out[:h], chroma[0], chroma[1])
-    words = _words_of_eight(frame) if compiled else None
-    if words is not None:
-        from trackkit._video_kernels import halve_planes
-
-        halve_planes(*words, *(target.view(np.uint32) for target in targets))
-        return out
-    for k, target in enumerate(targets):
+    for k, target in enumerate((out[:h], chroma[0], chroma[1])):
         cv2.resize(_plane(frame, k), (target.shape[1], target.shape[0]), dst=target, interpolation=cv2.INTER_AREA)
     return out
-
-
-def _words_of_eight(frame: av.VideoFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """The frame's three planes as (H_k, L_k / 8) uint64 views of their rows (eight samples a
-    word, ``L_k`` the line size in bytes, padding included), or None.
-
-    None where the compiled halving cannot take them: a big-endian machine, a plane whose width
-    is not a multiple of 8 samples (the sample preset's 960x540 and 1280x720 are; 1000x540 is
-    not), a line size not a multiple of 8 bytes, or an address not aligned to 8 bytes (FFmpeg
-    aligns its planes to 16 or more).
-    """
-    if sys.byteorder != "little":
-        return None
-    views = []
-    for k in range(3):
-        plane = frame.planes[k]
-        if plane.width % 8 or plane.line_size % 8 or plane.height % 2:
-            return None
-        rows = np.frombuffer(plane, np.uint8, count=plane.line_size * plane.height)
-        if rows.ctypes.data % 8:
-            return None
-        # whole rows, padding included: C-contiguous rows are what lets the compiler vectorise
-        # (the kernel reads only the first W_k / 8 words of each)
-        views.append(rows.view(np.uint64).reshape(plane.height, plane.line_size // 8))
-    return views[0], views[1], views[2]
