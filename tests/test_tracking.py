@@ -1,4 +1,5 @@
-"""trackkit.estimators.tracking: the search pass's early stop, its resumable linking and its median.
+"""trackkit.estimators.tracking: the search pass's early stop, its resumable linking and its median;
+the measure pass's trimming of faint foreground joined to the disc.
 
 The early-stop tests run on re-encodings of the committed sample session's throw 02 side video
 (960x540, 240 fps; the disc flies through frames ~134-193 of 250): with a still tail of 1.5 s
@@ -9,12 +10,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
+import trackkit.estimators.tracking as tracking
 from calibration.files import load_cameras
 from trackkit.estimators.tracking import (EARLY_STOP_AFTER_END_SECONDS, MEASURE_AFTER, _background, _link,
-                                          _Linker, search_flight)
+                                          _Linker, _measure_windows, _trim_to_ellipse, search_flight)
 from trackkit.video import VideoWriter, read_frames
 
 SESSION = Path(__file__).resolve().parents[1] / "sample_videos" / "session01"
@@ -172,3 +175,78 @@ def test_a_camera_pass_says_how_much_of_its_video_it_decoded(clips, monkeypatch)
     assert stopped is not None and stopped < clips["frames"] - 1
     assert status == "ok" and obs is not None
     assert decoded.startswith(f"frames 0-{stopped} of {clips['frames']} ") and "found and gone" in decoded
+
+
+def _measure_inputs(n: int = 12, faint: tuple[int, ...] = (0, 1), seed: int = 3):
+    """Inputs of ``_measure_windows`` for a thin bright ellipse (a disc seen nearly edge-on,
+    20 x 4 px semi-axes) crossing a flat background, with faint pixels joined to its lower-left
+    edge in the frames ``faint`` (an arm's blur: above the mask's threshold, far below the
+    disc's contrast). Returns the inputs and the true centres, px."""
+    rng = np.random.default_rng(seed)
+    h, w, ss = 80, 240, 16
+    background = np.full((h, w, 3), 100.0, np.float32)
+    patches, centres = [], []
+    for i in range(n):
+        cx, cy = 40.3 + 7.1 * i, 40.6 + 0.4 * i
+        disc = np.zeros((h, w), np.uint8)
+        # sub-pixel centre (``shift`` bits); pixel centres at integers
+        cv2.ellipse(disc, (round(cx * ss), round(cy * ss)), (20 * ss, 4 * ss), 8, 0, 360, 255, -1,
+                    lineType=cv2.LINE_AA, shift=4)
+        cover = disc.astype(np.float32) / 255
+        image = 100 + 80 * cover
+        if i in faint:
+            rows, cols = slice(int(cy) + 3, int(cy) + 10), slice(int(cx) - 16, int(cx) - 4)
+            image[rows, cols] += 16 * (cover[rows, cols] < 0.5)
+        image = image[..., None] + rng.normal(0, 1.5, (h, w, 3))
+        patches.append(np.clip(image, 0, 255).astype(np.uint8))
+        centres.append((cx, cy))
+    centres = np.array(centres)
+    return (patches, [(0, 0, w, h)] * n, background, 1.5, centres, 41.0, 1.0, (0, 0)), centres
+
+
+def test_faint_pixels_joined_to_the_disc_are_trimmed_off_its_centroid(monkeypatch):
+    args, truth = _measure_inputs()
+    found, contact, centre, cov, area, sigma = _measure_windows(*args)
+    assert found.all() and not contact.any()  # joined to the blob: neither touching nor merged
+    err = np.hypot(*(centre - truth).T)
+    # untrimmed (below) the faint patch pulls the centroid by 2.0-2.2 px; what the trimming
+    # leaves is a few tenths, and the detection's sigma says it may be off by as much as it moved
+    assert err[:2].max() < 0.5
+    assert np.all(sigma[:2] > 1.0) and np.all(sigma[:2] > err[:2])
+    monkeypatch.setattr(tracking, "TRIM_MARGIN", 0.0)
+    _, _, old_centre, old_cov, old_area, old_sigma = _measure_windows(*args)
+    old_err = np.hypot(*(old_centre - truth).T)
+    assert old_err[:2].min() > 1.5 and np.all(old_sigma[:2] < 0.2)
+    # the clean frames are left exactly as they were (error of the antialiased drawing only)
+    np.testing.assert_array_equal(centre[2:], old_centre[2:])
+    np.testing.assert_array_equal(sigma[2:], old_sigma[2:])
+    assert err[2:].max() < 0.15
+    # the moments and the area stay the silhouette's (the attitude fit reads them)
+    np.testing.assert_array_equal(cov, old_cov)
+    np.testing.assert_array_equal(area, old_area)
+
+
+def test_a_clean_track_is_not_trimmed(monkeypatch):
+    args, truth = _measure_inputs(faint=())
+    found, _, centre, _, _, sigma = _measure_windows(*args)
+    monkeypatch.setattr(tracking, "TRIM_MARGIN", 0.0)
+    _, _, old_centre, _, _, old_sigma = _measure_windows(*args)
+    np.testing.assert_array_equal(centre, old_centre)
+    np.testing.assert_array_equal(sigma, old_sigma)
+
+
+def test_trimming_a_clean_ellipse_keeps_it_whole():
+    yy, xx = np.mgrid[0:60, 0:90].astype(float)
+    shape = np.array([[60.0, 8.0], [8.0, 6.0]])  # px^2: the moments of a filled ellipse
+    inv = np.linalg.inv(shape)
+    d = np.stack([xx - 44.3, yy - 29.6], -1)
+    alpha = (np.einsum("...i,ij,...j->...", d, inv, d) <= 4.0).astype(np.float32)
+    m00, centre, moments = _trim_to_ellipse(alpha, np.array([42.0, 31.0]), shape, 1.1)
+    # the window (10 % beyond the boundary) holds every pixel: the blob's own moments
+    m = cv2.moments(alpha)
+    assert m00 == pytest.approx(m["m00"])
+    np.testing.assert_allclose(centre, (m["m10"] / m["m00"], m["m01"] / m["m00"]), atol=1e-9)
+    np.testing.assert_allclose(moments, np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"],
+                               rtol=1e-9)
+    np.testing.assert_allclose(moments, shape, rtol=0.05)
+    assert _trim_to_ellipse(alpha, np.array([42.0, 31.0]), np.zeros((2, 2)), 1.1) is None

@@ -902,6 +902,246 @@ def _local_window(centre, half: int, size: tuple[int, int]) -> tuple[int, int, i
     return u0, v0, u1, v1
 
 
+def _measure_windows(patches: list, windows: list, background: NDArray, noise_ref: float, pred_w: NDArray,
+                     d_px: float, scale: float, origin: tuple[int, int]):
+    """Area moments of the disc in each frame's window (the measure pass's per-frame part).
+
+    Parameters
+    ----------
+    patches : list of ndarray or None, length N
+        Each frame's window, working pixels, (h, w, 3) or (h, w) uint8; None where not decoded.
+    windows : list of tuple or None, length N
+        ``(u0, v0, u1, v1)`` working pixels of each patch in the region.
+    background : ndarray, shape (H, W[, 3]), float32
+        Median background of the region, working pixels.
+    noise_ref : float
+        The stretch's noise level (grey levels) from the background frames.
+    pred_w : ndarray, shape (N, 2)
+        Predicted disc centre per frame, working pixels of the region.
+    d_px : float
+        Apparent disc diameter, full-resolution px.
+    scale : float
+        Working scale (working px per full-resolution px).
+    origin : tuple of int
+        ``(x0, y0)`` full-resolution px of the region's corner.
+
+    Returns
+    -------
+    found, contact : ndarray, shape (N,), bool
+    centre : ndarray, shape (N, 2), full-resolution px
+    cov : ndarray, shape (N, 2, 2), px^2
+    area : ndarray, shape (N,), px^2
+    sigma : ndarray, shape (N,), px
+    """
+    x0, y0 = origin
+    n = len(patches)
+    found = np.zeros(n, bool)
+    contact = np.zeros(n, bool)
+    centre = np.full((n, 2), np.nan)
+    cov = np.full((n, 2, 2), np.nan)
+    area = np.full(n, np.nan)
+    sigma = np.full(n, np.nan)
+    # first pass (working pixels): each frame's blob weights, centroid, moments and mass
+    alphas: list = [None] * n
+    centre_w = np.full((n, 2), np.nan)
+    cov_w = np.full((n, 2, 2), np.nan)
+    area_w = np.full(n, np.nan)
+    k3 = _KERNEL3
+    for i in range(n):
+        if windows[i] is None or patches[i] is None:
+            continue
+        u0, v0, u1, v1 = windows[i]
+        img = patches[i].astype(np.float32)
+        bg = background[v0:v1, u0:u1]
+        gain = float(np.median(patches[i][::3, ::3])) / (float(np.median(bg[::3, ::3])) + 1e-3)
+        diff = np.abs(img - gain * bg)
+        if diff.ndim == 3:
+            diff = diff.max(axis=2)
+        noise = min(1.48 * float(np.median(diff[::2, ::2])), max(gain, 0.1) * noise_ref) + 1.0
+        thr = max(10.0, 4.0 * noise)
+        mask = (diff > thr).astype(np.uint8)
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, k3)
+        count, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        if count <= 1:
+            continue
+        local = pred_w[i] - (u0, v0)
+        gate = max(0.8 * d_px * scale, 6.0)
+        dist = np.linalg.norm(cents[1:] - local, axis=1)
+        inside = np.zeros(count - 1, bool)
+        ix, iy = int(round(local[0])), int(round(local[1]))
+        if 0 <= iy < mask.shape[0] and 0 <= ix < mask.shape[1] and labels[iy, ix] > 0:
+            inside[labels[iy, ix] - 1] = True
+        cand = np.flatnonzero((dist < gate) | inside)
+        if cand.size == 0:
+            continue
+        j = int(cand[np.argmin(dist[cand])]) + 1
+        comp = (labels == j).astype(np.uint8)
+        # fill holes (the dark line on the bottom plate, highlights)
+        contours, _ = cv2.findContours(comp, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        filled = np.zeros_like(comp)
+        cv2.drawContours(filled, contours, -1, 1, thickness=-1)
+        interior = cv2.erode(filled, k3)
+        band = cv2.dilate(filled, k3) - interior
+        core = diff[interior > 0]
+        contrast = float(np.median(core)) if core.size >= 4 else float(diff[filled > 0].max())
+        alpha = interior.astype(np.float32)
+        bmask = band > 0
+        alpha[bmask] = np.clip((diff[bmask] - 0.5 * noise) / max(contrast - 0.5 * noise, 1.0), 0.0, 1.0)
+        m = cv2.moments(alpha)
+        if m["m00"] <= 1.0:
+            continue
+        cx, cy = m["m10"] / m["m00"] + u0, m["m01"] / m["m00"] + v0
+        c = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"]
+        sx, sy, bw_, bh_ = stats[j, 0], stats[j, 1], stats[j, 2], stats[j, 3]
+        # touching the window's edge: part of the blob may lie outside it
+        clipped = sx <= 0 or sy <= 0 or sx + bw_ >= mask.shape[1] or sy + bh_ >= mask.shape[0]
+        # other foreground components reaching within 2 px of the disc (the hand, the arm)
+        zone = cv2.dilate(filled, k3, iterations=2) > 0
+        near_labels = np.unique(labels[zone & (labels != j) & (labels > 0)])
+        touching = bool(near_labels.size and
+                        stats[near_labels, cv2.CC_STAT_AREA].max() > max(6.0, 0.3 * m["m00"]))
+        found[i] = True
+        contact[i] = bool(clipped or touching)
+        alphas[i] = (alpha, u0, v0, noise, contrast)
+        centre_w[i] = cx, cy
+        cov_w[i] = c
+        area_w[i] = m["m00"]
+    # a detection much larger than the clean ones that follow it is the disc merged with the hand
+    clean = np.flatnonzero(found & ~contact)
+    for i in np.flatnonzero(found):
+        later = clean[clean > i][:6]
+        if later.size >= 2 and not 0.5 < area_w[i] / float(np.median(area_w[later])) < 1.5:
+            contact[i] = True  # merged with the hand (too big) or a fragment (too small)
+    # faint foreground joined to the blob (an arm's blur below the disc) pulls the centroid
+    # without meeting the contact test: each blob is trimmed to the ellipse of its clean
+    # neighbours' shape, and where the trimming takes off much more than it does on the clean
+    # frames of this track (at every size the clean blobs lose a few per cent: pixel edges,
+    # noise), the blob was contaminated: its trimmed moments are used and its centroid
+    # sigma grows by the shift
+    clean = np.flatnonzero(found & ~contact)
+    trims: dict = {}
+    neighbours: dict = {}
+    removed = np.full(n, np.nan)
+    for i in np.flatnonzero(found) if TRIM_MARGIN > 0 else []:
+        others = clean[clean != i]
+        if others.size < 2 or area_w[i] < TRIM_MIN_AREA:
+            continue
+        alpha, u0, v0 = alphas[i][:3]
+        neighbours[i] = others[np.argsort(np.abs(others - i), kind="stable")[:TRIM_NEIGHBOURS]]
+        trimmed = _trim_to_ellipse(alpha, centre_w[i] - (u0, v0), np.median(cov_w[neighbours[i]], axis=0),
+                                   TRIM_MARGIN)
+        if trimmed is not None:
+            trims[i] = trimmed
+            removed[i] = 1.0 - trimmed[0] / area_w[i]
+    # against the neighbours' share: the clean share drifts along a track as the disc's
+    # apparent size changes (pixel edges weigh more on a small disc)
+    excess = np.full(n, np.nan)
+    for i, near in neighbours.items():
+        ok = near[np.isfinite(removed[near])]
+        if ok.size >= 2 and np.isfinite(removed[i]):
+            excess[i] = removed[i] - float(np.median(removed[ok]))
+    ref = excess[clean][np.isfinite(excess[clean])]
+    contaminated = np.zeros(n, bool)
+    if ref.size >= 4:
+        spread = max(1.4826 * float(np.median(np.abs(ref - np.median(ref)))), TRIM_SPREAD_MIN)
+        # (a blob touching the hand is no measurement at all: flagged, not trimmed)
+        contaminated = np.isfinite(excess) & (excess > TRIM_OUTLIER * spread) & ~contact
+    for i in np.flatnonzero(found):
+        alpha, u0, v0, noise, contrast = alphas[i]
+        m00, cw, c = area_w[i], centre_w[i], cov_w[i]
+        shift = 0.0
+        if contaminated[i]:
+            # the centroid only: the trimmed moments are those of an ellipse cut at the
+            # neighbours' size, smaller than the silhouette's (the attitude fit reads them)
+            local = trims[i][1]
+            shift = float(np.hypot(*(local + (u0, v0) - cw)))
+            cw = local + (u0, v0)
+        # back to full-resolution pixels: working pixel centre u_w = (u - x0 + 0.5) * s - 0.5
+        centre[i] = (cw + 0.5) / scale - 0.5 + (x0, y0)
+        cov[i] = c / scale ** 2
+        area[i] = m00 / scale ** 2
+        # centroid noise: boundary noise over the perimeter, plus compression (~0.1 px)
+        perim = max(2 * math.pi * math.sqrt(m00 / math.pi), 4.0)
+        sigma[i] = (math.sqrt(perim) * noise / max(contrast, 1.0) / math.sqrt(m00) * 1.5 + 0.05) / scale
+        # what the trimming took off moved the centroid by ``shift``: what it left may still
+        # pull it by as much
+        sigma[i] = math.hypot(sigma[i], TRIM_SIGMA * shift / scale)
+    return found, contact, centre, cov, area, sigma
+
+
+#: Radius of the trimming ellipse (:func:`_trim_to_ellipse`) in units of the boundary of a
+#: filled ellipse with the neighbours' second moments; 0 disables the trimming.
+TRIM_MARGIN = 1.1
+#: Smallest blob trimmed, working px^2: on fewer pixels (the sample preset's side camera, 10-15
+#: px) the neighbours' shape is no template and the trimming moved centroids away from the truth.
+TRIM_MIN_AREA = 40.0
+#: Clean detections nearest in frame order whose median second moments give the trimming shape.
+TRIM_NEIGHBOURS = 6
+#: A blob is contaminated where the trimming takes off more of its weight than off its clean
+#: neighbours' (their median share) by this many robust standard deviations of that excess over
+#: the track's clean blobs (median absolute deviation x 1.48, at least :data:`TRIM_SPREAD_MIN`).
+TRIM_OUTLIER = 4.0
+TRIM_SPREAD_MIN = 0.01
+#: Share of the trimming's centroid shift added (in quadrature) to the detection's sigma.
+TRIM_SIGMA = 1.0
+
+
+def _trim_to_ellipse(alpha: NDArray, start: NDArray, shape: NDArray, margin: float, iterations: int = 10):
+    """Moments of the part of a blob inside an ellipse of a given shape, centred on that part.
+
+    Mean shift with a flat elliptical window: the window is centred on the weighted centroid of
+    the pixels inside it until it stops moving, so that pixels joined to the blob outside the
+    window (faint foreground beside the disc) no longer pull the centroid.
+
+    Parameters
+    ----------
+    alpha : ndarray, shape (h, w), float
+        Pixel weights of the blob (0 outside it).
+    start : ndarray, shape (2,)
+        Starting centre, pixels of ``alpha`` (x, y).
+    shape : ndarray, shape (2, 2)
+        Second moments (px^2) of the expected silhouette: a filled ellipse with these moments
+        has its boundary at Mahalanobis distance 2.
+    margin : float
+        Window boundary at Mahalanobis distance ``2 * margin``.
+
+    Returns
+    -------
+    (m00, centre (2,), moments (2, 2)) of the pixels inside the final window, or None when the
+    shape is singular or the window holds too little of the blob.
+    """
+    det = float(np.linalg.det(shape))
+    if not (np.all(np.isfinite(shape)) and det > 1e-9):
+        return None
+    inv = np.linalg.inv(shape)
+    ys, xs = np.nonzero(alpha > 0)
+    w = alpha[ys, xs].astype(float)
+    xs, ys = xs.astype(float), ys.astype(float)
+    c = np.asarray(start, float)
+    r2 = (2.0 * margin) ** 2
+    for _ in range(iterations):
+        dx, dy = xs - c[0], ys - c[1]
+        keep = inv[0, 0] * dx * dx + 2 * inv[0, 1] * dx * dy + inv[1, 1] * dy * dy <= r2
+        m00 = float(w[keep].sum())
+        if m00 <= 1.0:
+            return None
+        new = np.array([np.dot(w[keep], xs[keep]), np.dot(w[keep], ys[keep])]) / m00
+        moved = float(np.hypot(*(new - c)))
+        c = new
+        if moved < 1e-3:
+            break
+    dx, dy = xs - c[0], ys - c[1]
+    keep = inv[0, 0] * dx * dx + 2 * inv[0, 1] * dx * dy + inv[1, 1] * dy * dy <= r2
+    wk = w[keep]
+    m00 = float(wk.sum())
+    if m00 <= 1.0:
+        return None
+    c = np.array([np.dot(wk, xs[keep]), np.dot(wk, ys[keep])]) / m00
+    dx, dy = xs[keep] - c[0], ys[keep] - c[1]
+    mom = np.array([[np.dot(wk, dx * dx), np.dot(wk, dx * dy)], [np.dot(wk, dx * dy), np.dot(wk, dy * dy)]]) / m00
+    return m00, c, mom
+
+
 def measure_disc(path, camera, search: SearchResult, *, before: int = MEASURE_BEFORE, after: int = MEASURE_AFTER,
                  diameter: float = 0.211) -> DiscObservations:
     """Measure pass: colour moments of the disc in the frames around its release.
@@ -1020,84 +1260,14 @@ def measure_disc(path, camera, search: SearchResult, *, before: int = MEASURE_BE
         residual = residual.max(axis=3)
     noise_ref = 1.48 * float(np.median(residual))
     pred_w = np.asarray(centres_w, float).reshape(-1, 2)
-    found = np.zeros(n, bool)
-    contact = np.zeros(n, bool)
-    centre = np.full((n, 2), np.nan)
-    cov = np.full((n, 2, 2), np.nan)
-    area = np.full(n, np.nan)
-    sigma = np.full(n, np.nan)
-    k3 = _KERNEL3
     # the working stack for the spin estimator and overlays: each frame's window on the background
     stack = np.repeat(background_u8[None], n, axis=0)
     for i in range(n):
-        if windows[i] is None or patches[i] is None:
-            continue
-        u0, v0, u1, v1 = windows[i]
-        stack[i, v0:v1, u0:u1] = patches[i]
-        img = patches[i].astype(np.float32)
-        bg = background[v0:v1, u0:u1]
-        gain = float(np.median(patches[i][::3, ::3])) / (float(np.median(bg[::3, ::3])) + 1e-3)
-        diff = np.abs(img - gain * bg)
-        if diff.ndim == 3:
-            diff = diff.max(axis=2)
-        noise = min(1.48 * float(np.median(diff[::2, ::2])), max(gain, 0.1) * noise_ref) + 1.0
-        thr = max(10.0, 4.0 * noise)
-        mask = (diff > thr).astype(np.uint8)
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, k3)
-        count, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        if count <= 1:
-            continue
-        local = pred_w[i] - (u0, v0)
-        gate = max(0.8 * d_px * scale, 6.0)
-        dist = np.linalg.norm(cents[1:] - local, axis=1)
-        inside = np.zeros(count - 1, bool)
-        ix, iy = int(round(local[0])), int(round(local[1]))
-        if 0 <= iy < mask.shape[0] and 0 <= ix < mask.shape[1] and labels[iy, ix] > 0:
-            inside[labels[iy, ix] - 1] = True
-        cand = np.flatnonzero((dist < gate) | inside)
-        if cand.size == 0:
-            continue
-        j = int(cand[np.argmin(dist[cand])]) + 1
-        comp = (labels == j).astype(np.uint8)
-        # fill holes (the dark line on the bottom plate, highlights)
-        contours, _ = cv2.findContours(comp, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-        filled = np.zeros_like(comp)
-        cv2.drawContours(filled, contours, -1, 1, thickness=-1)
-        interior = cv2.erode(filled, k3)
-        band = cv2.dilate(filled, k3) - interior
-        core = diff[interior > 0]
-        contrast = float(np.median(core)) if core.size >= 4 else float(diff[filled > 0].max())
-        alpha = interior.astype(np.float32)
-        bmask = band > 0
-        alpha[bmask] = np.clip((diff[bmask] - 0.5 * noise) / max(contrast - 0.5 * noise, 1.0), 0.0, 1.0)
-        m = cv2.moments(alpha)
-        if m["m00"] <= 1.0:
-            continue
-        cx, cy = m["m10"] / m["m00"] + u0, m["m01"] / m["m00"] + v0
-        c = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"]
-        sx, sy, bw_, bh_ = stats[j, 0], stats[j, 1], stats[j, 2], stats[j, 3]
-        # touching the window's edge: part of the blob may lie outside it
-        clipped = sx <= 0 or sy <= 0 or sx + bw_ >= mask.shape[1] or sy + bh_ >= mask.shape[0]
-        # other foreground components reaching within 2 px of the disc (the hand, the arm)
-        zone = cv2.dilate(filled, k3, iterations=2) > 0
-        near_labels = np.unique(labels[zone & (labels != j) & (labels > 0)])
-        touching = bool(near_labels.size and
-                        stats[near_labels, cv2.CC_STAT_AREA].max() > max(6.0, 0.3 * m["m00"]))
-        found[i] = True
-        contact[i] = bool(clipped or touching)
-        # back to full-resolution pixels: working pixel centre u_w = (u - x0 + 0.5) * s - 0.5
-        centre[i] = (np.array([cx, cy]) + 0.5) / scale - 0.5 + (x0, y0)
-        cov[i] = c / scale ** 2
-        area[i] = m["m00"] / scale ** 2
-        # centroid noise: boundary noise over the perimeter, plus compression (~0.1 px)
-        perim = max(2 * math.pi * math.sqrt(m["m00"] / math.pi), 4.0)
-        sigma[i] = (math.sqrt(perim) * noise / max(contrast, 1.0) / math.sqrt(m["m00"]) * 1.5 + 0.05) / scale
-    # a detection much larger than the clean ones that follow it is the disc merged with the hand
-    clean = np.flatnonzero(found & ~contact)
-    for i in np.flatnonzero(found):
-        later = clean[clean > i][:6]
-        if later.size >= 2 and not 0.5 < area[i] / float(np.median(area[later])) < 1.5:
-            contact[i] = True  # merged with the hand (too big) or a fragment (too small)
+        if windows[i] is not None and patches[i] is not None:
+            u0, v0, u1, v1 = windows[i]
+            stack[i, v0:v1, u0:u1] = patches[i]
+    found, contact, centre, cov, area, sigma = _measure_windows(patches, windows, background, noise_ref, pred_w,
+                                                                d_px, scale, (x0, y0))
     crops = {"origin": (x0, y0), "scale": scale, "images": stack, "background": background.astype(np.uint8)}
     status = "ok" if found.sum() >= 4 else "disc not found in the measurement frames"
     return DiscObservations(np.asarray(frames, np.int64), pts, found, centre, cov, area, contact, sigma,
