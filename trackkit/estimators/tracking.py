@@ -1054,8 +1054,12 @@ def _measure_windows(patches: list, windows: list, background: NDArray, noise_re
             # the centroid only: the trimmed moments are those of an ellipse cut at the
             # neighbours' size, smaller than the silhouette's (the attitude fit reads them)
             local = trims[i][1]
-            shift = float(np.hypot(*(local + (u0, v0) - cw)))
-            cw = local + (u0, v0)
+            moved = float(np.hypot(*(local + (u0, v0) - cw)))
+            # a pull below the motion fit's centroid floor (0.3 working px) is left alone: the
+            # fit tolerates it, and moving large blobs by a few hundredths flipped two sample
+            # throws' attitude fits to another solution
+            if moved >= TRIM_MIN_SHIFT:
+                shift, cw = moved, local + (u0, v0)
         # back to full-resolution pixels: working pixel centre u_w = (u - x0 + 0.5) * s - 0.5
         centre[i] = (cw + 0.5) / scale - 0.5 + (x0, y0)
         cov[i] = c / scale ** 2
@@ -1075,6 +1079,9 @@ TRIM_MARGIN = 1.1
 #: Smallest blob trimmed, working px^2: on fewer pixels (the sample preset's side camera, 10-15
 #: px) the neighbours' shape is no template and the trimming moved centroids away from the truth.
 TRIM_MIN_AREA = 40.0
+#: Smallest centroid shift (working px) the trimming applies: the motion fit's floor on a
+#: detection's sigma (``release``: 0.3 / scale full-resolution px).
+TRIM_MIN_SHIFT = 0.3
 #: Clean detections nearest in frame order whose median second moments give the trimming shape.
 TRIM_NEIGHBOURS = 6
 #: A blob is contaminated where the trimming takes off more of its weight than off its clean
