@@ -1014,10 +1014,9 @@ def _measure_windows(patches: list, windows: list, background: NDArray, noise_re
             contact[i] = True  # merged with the hand (too big) or a fragment (too small)
     # faint foreground joined to the blob (an arm's blur below the disc) pulls the centroid
     # without meeting the contact test: each blob is trimmed to the ellipse of its clean
-    # neighbours' shape, and where the trimming takes off much more than it does on the clean
-    # frames of this track (at every size the clean blobs lose a few per cent: pixel edges,
-    # noise), the blob was contaminated: its trimmed moments are used and its centroid
-    # sigma grows by the shift
+    # neighbours' shape, and where the trimming takes off much more than off its neighbours
+    # (at every size clean blobs lose a few per cent: pixel edges, noise), the blob was
+    # contaminated: it takes the trimmed centroid, and its sigma grows by the shift
     clean = np.flatnonzero(found & ~contact)
     trims: dict = {}
     neighbours: dict = {}
