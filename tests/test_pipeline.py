@@ -391,3 +391,33 @@ def test_parallax_heights_follow_the_whole_drone_path_when_the_nose_is_wrong():
     # the nose and roll errors in sigma (the wind is right)
     np.testing.assert_allclose(theta, [1.5, -1.0, 0.0, 0.0], atol=0.3)
     assert math.degrees(measured.nose) == 0.0 and flight.release == measured
+
+
+def test_release_measurement_gets_the_throws_disc_and_wind(tmp_path, monkeypatch):
+    """The near cameras are measured with the throw's own disc (outline size, flight model) and wind."""
+    import trackkit.release
+    from trackkit import pipeline
+    from trackkit.session import load_session
+
+    folder = tmp_path / "session"
+    make_tracker_session(folder, np.random.default_rng(2), throws={"01": RELEASES["01"]})
+    text = (folder / "session.toml").read_text().replace('name = "dd2"', 'name = "cd5"')
+    (folder / "session.toml").write_text(text)
+    session = load_session(folder)
+    (throw,) = session.throws
+    seen = {}
+
+    def recorder(folder, cameras, **kwargs):
+        seen.update(kwargs)
+        raise RuntimeError("recorded")
+
+    monkeypatch.setattr(trackkit.release, "measure_release", recorder)
+    params, _, measurement = pipeline._measure_release(session, throw, {"side": object()}, "", ProcessSettings(**FAST))
+    cd5 = load_disc("cd5")
+    # (the default is dd2's flight model in calm air)
+    assert seen["disc"].name == cd5.name != load_disc("dd2").name
+    assert seen["diameter"] == pytest.approx(cd5.diameter)
+    assert seen["wind"].speed == pytest.approx(WIND[0])
+    assert seen["wind"].direction == pytest.approx(math.radians(WIND[1]))
+    # and the failure is a reason per parameter, not an exception
+    assert measurement is None and "recorded" in params["speed_mps"].reason

@@ -29,7 +29,7 @@ __all__ = ["toolkit_version", "versions", "hash_files", "cache_key", "jsonable",
 
 MANIFEST_FILE = "manifest.json"
 #: Bumped when the pipeline's results change for the same inputs and settings.
-PIPELINE_REVISION = 18
+PIPELINE_REVISION = 19
 
 
 def toolkit_version() -> str:

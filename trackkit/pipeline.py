@@ -396,8 +396,12 @@ def _measure_release(session: Session, throw: Throw, cameras: dict, calibration_
             p.reason = reason
         return params, position, None
     try:
+        # the throw's own disc (its outline's size and its flight model, which predicts the
+        # attitude's change and the path's curvature after release) and the throw's wind
+        disc = throw.load_disc()
         measurement = measure_release(throw.folder, near, release_height=throw.release_height,
-                                      handedness=session.handedness, style=session.style, review=review)
+                                      handedness=session.handedness, style=session.style,
+                                      diameter=float(disc.diameter), disc=disc, wind=throw.wind, review=review)
     except Exception as exc:  # one bad throw never stops the session
         logger.exception("throw %s: release measurement failed", throw.id)
         reason = f"release measurement failed: {type(exc).__name__}: {exc}"
