@@ -150,7 +150,9 @@ def _code_key() -> str:
     """
     import ast
     import hashlib
-    root = Path(__file__).resolve().parents[1]
+    import importlib.util
+    # the packages this process imports (a worktree on PYTHONPATH), not the ones beside this script
+    root = Path(importlib.util.find_spec("trackkit").origin).resolve().parents[1]
     digest = hashlib.sha256()
     for path in _measurement_modules(root):
         tree = ast.parse(path.read_text())
