@@ -564,7 +564,6 @@ class _NearReviewCopies:
             copy = _review_copy(self.throw.id, role, job, self.encoder)
             if copy is not None:
                 copies[role] = copy
-        self.collectors = {}
         return copies
 
 
