@@ -23,6 +23,21 @@ from calibration.video import FootageError, footage_info, footage_label, iter_fr
 logger = logging.getLogger(__name__)
 
 LENSES = ("standard", "fisheye")
+
+#: Distortion models tried per lens, fewest terms first: (terms, OpenCV flags fixing the others).
+#: Standard: k1 k2 p1 p2 | k1 k2 p1 p2 k3 (the tangential terms stay: without them the principal
+#: point moves to absorb a lens's decentring, 1.6 px in the test). Fisheye: k1 k2 | k1 k2 k3 |
+#: k1 k2 k3 k4.
+DISTORTION_MODELS = {
+    "standard": ((4, cv2.CALIB_FIX_K3), (5, 0)),
+    "fisheye": ((2, cv2.fisheye.CALIB_FIX_K3 | cv2.fisheye.CALIB_FIX_K4), (3, cv2.fisheye.CALIB_FIX_K4), (4, 0)),
+}
+#: A model with fewer distortion terms is chosen when its RMS is at most this factor of the full
+#: model's: its misfit over the views is then under a seventh of the corner noise
+#: (sqrt(1.01^2 - 1) = 0.14), while its higher terms are not left free to bend the lens where no
+#: view constrains it (the image corners the board rarely reaches). Terms that are truly zero
+#: lower the RMS by about 0.05 % (two of ~4000 residuals); the sessions' fisheyes 0.01-0.5 %.
+DISTORTION_RMS_FACTOR = 1.01
 CORNER_NAMES = ("top-left", "top-right", "bottom-left", "bottom-right")
 
 
@@ -49,6 +64,10 @@ class IntrinsicsResult:
     frame_indices : frame index of each used view
     views_used, frames_scanned, frames_with_board : counts
     coverage : fraction of a 10 x 10 grid over the image holding at least one used corner
+    distortion_terms : number of distortion coefficients fitted (the others are held at 0);
+        0 when failed or when the caller's OpenCV flags set the model
+    distortion_rms_px : RMS of each distortion model tried, {terms: pixels} (empty when the
+        model was not chosen automatically)
     warnings : things the user should know (uncovered corners, blur, high error)
     """
 
@@ -63,6 +82,8 @@ class IntrinsicsResult:
     frames_with_board: int = 0
     coverage: float = 0.0
     warnings: tuple[str, ...] = field(default_factory=tuple)
+    distortion_terms: int = 0
+    distortion_rms_px: dict[int, float] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -200,6 +221,18 @@ def _residuals(camera: Camera, views: Sequence[ViewDetection], rvecs: list, tvec
     return out
 
 
+def _fit(views: Sequence[ViewDetection], size: tuple[int, int], lens: str, flags: int,
+         **names: str) -> tuple[Camera, list[np.ndarray]]:
+    """Calibrate once; the camera and each view's reprojection errors, pixels."""
+    K, D, rvecs, tvecs = _calibrate_once(views, size, lens, flags)
+    camera = Camera(size=size, K=K, dist=D, fisheye=lens == "fisheye", **names)
+    return camera, _residuals(camera, views, rvecs, tvecs)
+
+
+def _rms(residuals: Sequence[np.ndarray]) -> float:
+    return float(np.sqrt(np.mean(np.concatenate(residuals) ** 2)))
+
+
 def calibrate_views(
     views: Sequence[ViewDetection],
     size: tuple[int, int],
@@ -210,10 +243,24 @@ def calibrate_views(
     model: str = "",
     flags: int = 0,
     min_views: int = 6,
+    distortion: str = "auto",
 ) -> IntrinsicsResult:
-    """Calibrate from board detections; drops outlier corners and views and calibrates again."""
+    """Calibrate from board detections; drops outlier corners and views and calibrates again.
+
+    Parameters
+    ----------
+    distortion : ``"auto"`` or ``"full"``
+        ``"auto"`` (with ``flags == 0``) fits every model of :data:`DISTORTION_MODELS` to the
+        final views and keeps the one with the fewest terms whose RMS is within
+        :data:`DISTORTION_RMS_FACTOR` of the full model's. The terms a view set cannot tell
+        apart otherwise take whatever values fit the noise, and bend the lens by pixels beyond
+        the views (seen here: 8-20 px at a fisheye's image edge, where the disc flies past the
+        ground camera). ``"full"``, or any ``flags``, fits the full model (or the flags' one).
+    """
     if lens not in LENSES:
         raise ValueError(f"lens: expected one of {LENSES}, got {lens!r}")
+    if distortion not in ("auto", "full"):
+        raise ValueError(f"distortion: expected 'auto' or 'full', got {distortion!r}")
     views = list(views)
     if len(views) < min_views:
         return _failed(
@@ -221,11 +268,13 @@ def calibrate_views(
             "film the board for longer, from more positions and tilts",
             views_used=len(views),
         )
+    names = dict(name=name, role=role, model=model)
+    models = DISTORTION_MODELS[lens]
+    terms = models[-1][0]
+    tried: dict[int, float] = {}
     try:
         for attempt in range(3):
-            K, D, rvecs, tvecs = _calibrate_once(views, size, lens, flags)
-            camera = Camera(name=name, role=role, size=size, K=K, dist=D, fisheye=lens == "fisheye", model=model)
-            residuals = _residuals(camera, views, rvecs, tvecs)
+            camera, residuals = _fit(views, size, lens, flags, **names)
             all_res = np.concatenate(residuals)
             limit = max(0.75, 4.0 * float(np.median(all_res)))
             view_rms = np.array([np.sqrt(np.mean(r**2)) for r in residuals])
@@ -245,9 +294,25 @@ def calibrate_views(
             if len(kept) < min_views:
                 break
             views = kept
+        if distortion == "auto" and flags == 0:
+            # the outliers were judged with the full model; the views are now the same for all
+            full_rms = tried[terms] = _rms(residuals)
+            for candidate_terms, candidate_flags in models[:-1]:
+                candidate, candidate_residuals = _fit(views, size, lens, candidate_flags, **names)
+                tried[candidate_terms] = _rms(candidate_residuals)
+                if tried[candidate_terms] <= DISTORTION_RMS_FACTOR * full_rms:
+                    camera, residuals, terms = candidate, candidate_residuals, candidate_terms
+                    break
+            logger.info("%s: %d distortion terms (RMS by terms: %s)", name, terms,
+                        ", ".join(f"{t}: {r:.4f} px" for t, r in sorted(tried.items())))
+        elif flags:
+            terms = 0  # set by the caller's flags; not counted here
+        all_res = np.concatenate(residuals)
+        view_rms = np.array([np.sqrt(np.mean(r**2)) for r in residuals])
     except cv2.error as exc:
         return _failed(f"OpenCV calibration did not converge ({lens} lens): {exc.err if hasattr(exc, 'err') else exc}; "
                        "check the lens setting and that views are not all nearly parallel to the image", views_used=len(views))
+    K = camera.K
     rms = float(np.sqrt(np.mean(all_res**2)))
     pixels = np.concatenate([v.detection.pixels for v in views])
     coverage, missing = corner_coverage(pixels, size)
@@ -264,7 +329,7 @@ def calibrate_views(
     return IntrinsicsResult(
         status="ok", camera=camera, rms_px=rms, per_view_errors=tuple(float(v) for v in view_rms),
         frame_indices=tuple(v.frame_index for v in views), views_used=len(views), coverage=coverage,
-        warnings=tuple(warnings),
+        warnings=tuple(warnings), distortion_terms=terms, distortion_rms_px=tried,
     )
 
 
@@ -280,6 +345,7 @@ def calibrate_intrinsics(
     min_views: int = 8,
     max_candidates: int = 300,
     flags: int = 0,
+    distortion: str = "auto",
 ) -> IntrinsicsResult:
     """Intrinsics of a camera from a video (or images) of a board moved in front of it.
 
@@ -291,7 +357,10 @@ def calibrate_intrinsics(
     max_views : views used in the calibration (well spread, sharp)
     min_views : fewer usable views is a failure
     max_candidates : frames scanned, spread evenly through the footage
-    flags : extra OpenCV calibration flags (e.g. ``cv2.CALIB_RATIONAL_MODEL``)
+    flags : extra OpenCV calibration flags (e.g. ``cv2.CALIB_RATIONAL_MODEL``); they set the
+        distortion model, which is then not chosen automatically
+    distortion : ``"auto"`` (the fewest distortion terms that fit the views as well as the full
+        model, see :func:`calibrate_views`) or ``"full"``
 
     Returns
     -------
@@ -331,5 +400,6 @@ def calibrate_intrinsics(
             reason += f" ({len(views) - len(usable)} frames too blurred)"
         return _failed(reason, **common)
     chosen = select_views(usable, board, size, max_views)
-    result = calibrate_views(chosen, size, name=name, role=role, lens=lens, model=model, flags=flags, min_views=min_views)
+    result = calibrate_views(chosen, size, name=name, role=role, lens=lens, model=model, flags=flags, min_views=min_views,
+                             distortion=distortion)
     return IntrinsicsResult(**{**result.__dict__, **common, "warnings": tuple(warnings) + result.warnings})

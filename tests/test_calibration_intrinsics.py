@@ -7,7 +7,7 @@ from scipy.spatial.transform import Rotation
 
 from calibration import Camera, rodrigues
 from calibration.board import Board
-from calibration.intrinsics import calibrate_intrinsics
+from calibration.intrinsics import DISTORTION_RMS_FACTOR, calibrate_intrinsics
 from calibration import synthetic as syn
 
 K = np.array([[560.0, 0.0, 322.0], [0.0, 563.0, 238.0], [0.0, 0.0, 1.0]])
@@ -87,3 +87,79 @@ def test_blurred_video_is_reported():
     result = calibrate_intrinsics(frames, BOARD)
     assert not result.ok
     assert "blurred" in result.reason
+
+
+def _views_from_poses(camera: Camera, board: Board, poses, rng, noise_px: float, region: float):
+    """Board detections of ``poses``: projected corners plus noise, kept only where every corner
+    lies in the central ``region`` fraction of the image (a board never filmed near the edges)."""
+    from calibration.board import BoardDetection
+    from calibration.intrinsics import ViewDetection
+
+    w, h = camera.size
+    lo = np.array([w, h]) * (1 - region) / 2
+    hi = np.array([w, h]) - lo
+    views = []
+    for index, pose in enumerate(poses):
+        posed = camera.with_pose(pose.rvec, pose.tvec)
+        pixels = posed.project(BOARD.corners)
+        if np.any(pixels < lo) or np.any(pixels > hi):
+            continue
+        pixels = pixels + rng.normal(0.0, noise_px, pixels.shape)
+        ids = np.arange(len(BOARD.corners))
+        views.append(ViewDetection(index, BoardDetection(ids, pixels, BOARD.corners.copy()), 100.0))
+    return views
+
+
+def _edge_error(calibrated: Camera, camera: Camera, rng) -> float:
+    """Largest disagreement, pixels, over rays through the outer band of the image (beyond the
+    views), after removing the constant shift a pose absorbs."""
+    w, h = camera.size
+    border = np.concatenate([rng.uniform([0, 0], [w, 0.1 * h], (100, 2)), rng.uniform([0, 0.9 * h], [w, h], (100, 2)),
+                             rng.uniform([0, 0], [0.1 * w, h], (100, 2)), rng.uniform([0.9 * w, 0], [w, h], (100, 2))])
+    points = camera.intersect_plane(border, (0, 0, 2.0), (0, 0, 1))
+    difference = calibrated.project(points) - camera.project(points)
+    return float(np.max(np.linalg.norm(difference - difference.mean(axis=0), axis=1)))
+
+
+def test_fewest_distortion_terms_that_fit_extrapolate_to_the_image_edge():
+    """Views only in the middle of a fisheye's image: the full four-term model fits them no
+    better than two terms, and its free higher terms bend the lens beyond them."""
+    from calibration.intrinsics import calibrate_views
+
+    rng = np.random.default_rng(5)
+    camera = Camera("ground", "ground", (960, 540), [[470.0, 0, 481.0], [0, 470.0, 268.0], [0, 0, 1]],
+                    [0.048, -0.011, 0.004, -0.0008], True)
+    poses = syn.random_board_poses(camera, BOARD, 400, rng, fill=(0.25, 0.4))
+    views = _views_from_poses(camera, BOARD, poses, rng, noise_px=0.2, region=0.7)[:40]
+    assert len(views) >= 20
+    auto = calibrate_views(views, camera.size, lens="fisheye")
+    full = calibrate_views(views, camera.size, lens="fisheye", distortion="full")
+    assert auto.ok and full.ok
+    assert auto.distortion_terms < 4 and full.distortion_terms == 4
+    assert set(auto.distortion_rms_px) >= {auto.distortion_terms, 4}
+    assert auto.rms_px <= DISTORTION_RMS_FACTOR * full.rms_px
+    edge_auto, edge_full = _edge_error(auto.camera, camera, rng), _edge_error(full.camera, camera, rng)
+    assert edge_auto < 1.0
+    assert edge_auto < edge_full
+
+
+def test_a_lens_that_needs_every_distortion_term_keeps_them():
+    """A wide standard lens seen over the whole image: without k3 the fit misses the views."""
+    from calibration.intrinsics import calibrate_views
+
+    rng = np.random.default_rng(8)
+    wide = np.array([[350.0, 0.0, 322.0], [0.0, 350.0, 238.0], [0.0, 0.0, 1.0]])
+    camera = Camera("side", "side", (640, 480), wide, [-0.30, 0.12, 0.002, -0.0015, -0.05], False)
+    poses = syn.random_board_poses(camera, BOARD, 40, rng)
+    views = _views_from_poses(camera, BOARD, poses, rng, noise_px=0.2, region=1.0)
+    result = calibrate_views(views, camera.size, lens="standard")
+    assert result.ok
+    assert result.distortion_terms == 5
+    assert result.distortion_rms_px[4] > DISTORTION_RMS_FACTOR * result.distortion_rms_px[5]
+
+
+def test_distortion_option_is_validated():
+    from calibration.intrinsics import calibrate_views
+
+    with pytest.raises(ValueError, match="distortion: expected 'auto' or 'full'"):
+        calibrate_views([], (640, 480), distortion="some")

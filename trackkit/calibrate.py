@@ -105,7 +105,8 @@ def _calibrate_camera(cfg: CalibrationConfig, cam: CameraConfig, reuse: Path | N
         warnings += list(intrinsics.warnings)
         rms, views, source = intrinsics.rms_px, intrinsics.views_used, rel(cam.intrinsics)
         extras.update(rms_px=rms, views_used=views, per_view_errors=list(intrinsics.per_view_errors),
-                      coverage=intrinsics.coverage, intrinsics_source=source)
+                      coverage=intrinsics.coverage, intrinsics_source=source,
+                      distortion_terms=intrinsics.distortion_terms)
     elif reuse_path is not None:
         camera, reason, reused = _reused_intrinsics(cam, reuse_path)
         if camera is None:
