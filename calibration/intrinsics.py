@@ -298,7 +298,11 @@ def calibrate_views(
             # the outliers were judged with the full model; the views are now the same for all
             full_rms = tried[terms] = _rms(residuals)
             for candidate_terms, candidate_flags in models[:-1]:
-                candidate, candidate_residuals = _fit(views, size, lens, candidate_flags, **names)
+                try:
+                    candidate, candidate_residuals = _fit(views, size, lens, candidate_flags, **names)
+                except cv2.error as exc:  # a model that does not converge is not a candidate
+                    logger.info("%s: %d distortion terms did not converge (%s)", name, candidate_terms, exc)
+                    continue
                 tried[candidate_terms] = _rms(candidate_residuals)
                 if tried[candidate_terms] <= DISTORTION_RMS_FACTOR * full_rms:
                     camera, residuals, terms = candidate, candidate_residuals, candidate_terms
