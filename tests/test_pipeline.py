@@ -291,7 +291,7 @@ def test_score_against_truth_scores_no_landing_for_a_path_that_did_not_land(tmp_
     values = {name: 1.0 for name in RELEASE_PARAMETERS}
     release = pd.DataFrame([{"throw": "01", **values}, {"throw": "02", **values}])
     release.to_csv(session / "truth.csv", index=False)
-    release.to_csv(out / "release.csv", index=False)
+    release.assign(speed_mps_unc=0.3).to_csv(out / "release.csv", index=False)
     t = np.linspace(0.0, 2.0, 21)
     (out / "paths").mkdir()
     for throw in ("01", "02"):
@@ -309,6 +309,9 @@ def test_score_against_truth_scores_no_landing_for_a_path_that_did_not_land(tmp_
     assert math.isnan(scores["02"]["landing_error_m"])
     # the tracked stretch is still scored
     assert scores["02"]["path_rms_m"] == pytest.approx(0.1)
+    # the run's uncertainty comes along (coverage: the error within it); NaN where not given
+    assert scores["01"]["speed_mps_uncertainty"] == pytest.approx(0.3)
+    assert math.isnan(scores["01"]["roll_deg_uncertainty"])
 
 
 def test_summary_draws_a_path_whose_landing_was_not_seen_with_a_hollow_end(tmp_path, monkeypatch):

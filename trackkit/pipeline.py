@@ -1616,7 +1616,8 @@ def score_against_truth(session_dir: str | Path, out_dir: str | Path) -> dict[st
     Returns
     -------
     dict
-        Throw -> ``{<parameter>_error: measured - true (CSV units), path_rms_m: RMS distance of
+        Throw -> ``{<parameter>_error: measured - true (CSV units), <parameter>_uncertainty: the
+        run's reported uncertainty (CSV units; the error is covered when within it), path_rms_m: RMS distance of
         the measured path from the true one at the same time since release (each on its own
         release estimate, over the measured points), landing_error_m (NaN when the run measured no
         landing: ``measured_landing_x`` empty in comparison.csv), drone_yaw_error_deg,
@@ -1648,6 +1649,8 @@ def score_against_truth(session_dir: str | Path, out_dir: str | Path) -> dict[st
             if name == "yaw_deg":
                 error = (error + 180.0) % 360.0 - 180.0
             row[f"{name}_error"] = error
+            unc = uncertainty_column(name)
+            row[f"{name}_uncertainty"] = float(release.loc[throw, unc]) if unc in release.columns else float("nan")
         folder = session_dir / "throws" / throw / "truth"
         path_file, measured_file = folder / "path.csv", out_dir / "paths" / f"{throw}_measured.csv"
         row.update(path_rms_m=float("nan"), landing_error_m=float("nan"), drone_yaw_error_deg=float("nan"),
