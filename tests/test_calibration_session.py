@@ -80,6 +80,9 @@ height = 40.0
     assert np.linalg.norm(cameras["drone"].center - drone.center) < 0.3
     table = format_report(report)
     assert "back" in table and "side" in table and "wrote" in table
+    # the lens terms fitted: back's from its footage; side's reused from a file that does not say
+    terms = {c.name: c.distortion_terms for c in report.cameras}
+    assert terms["back"] in (4, 5) and terms["side"] == 0 and "lens terms" in table
     assert main_calibrate(session) == 0
 
 

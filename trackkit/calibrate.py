@@ -38,6 +38,7 @@ class CameraReport:
     extrinsics_rms_px: float = float("nan")
     intrinsics_from: str = ""
     warnings: tuple[str, ...] = ()
+    distortion_terms: int = 0  # lens distortion coefficients fitted (0: not known, e.g. reused from an older file)
 
 
 @dataclass(frozen=True)
@@ -153,7 +154,8 @@ def _calibrate_camera(cfg: CalibrationConfig, cam: CameraConfig, reuse: Path | N
     if warnings:
         extras["warnings"] = warnings
     position = tuple(float(v) for v in camera.center)
-    report = CameraReport(cam.name, cam.role, "ok", "", rms, views, position, ext_rms, source, tuple(warnings))
+    report = CameraReport(cam.name, cam.role, "ok", "", rms, views, position, ext_rms, source, tuple(warnings),
+                          distortion_terms=int(extras.get("distortion_terms", 0)))
     return report, CameraRecord(camera, extras)
 
 
@@ -197,12 +199,15 @@ def _fmt(value: float, digits: int) -> str:
 
 
 def format_report(report: SessionCalibrationReport) -> str:
-    """Table: camera, role, status, RMS px, views used, position (field m); then the failures and warnings."""
-    header = f"{'camera':<10} {'role':<7} {'status':<7} {'RMS px':>7} {'views':>5} {'pose RMS px':>11}  position (x, y, z) m"
+    """Table: camera, role, status, RMS px, views used, lens distortion terms, pose RMS, position
+    (field m); then the failures and warnings."""
+    header = (f"{'camera':<10} {'role':<7} {'status':<7} {'RMS px':>7} {'views':>5} {'lens terms':>10} {'pose RMS px':>11}"
+              "  position (x, y, z) m")
     lines = [header, "-" * len(header)]
     for c in report.cameras:
         position = "-" if c.position is None else "({:.3f}, {:.3f}, {:.3f})".format(*c.position)
-        lines.append(f"{c.name:<10} {c.role:<7} {c.status:<7} {_fmt(c.rms_px, 3):>7} {c.views_used:>5} "
+        terms = str(c.distortion_terms) if c.distortion_terms else "-"
+        lines.append(f"{c.name:<10} {c.role:<7} {c.status:<7} {_fmt(c.rms_px, 3):>7} {c.views_used:>5} {terms:>10} "
                      f"{_fmt(c.extrinsics_rms_px, 3):>11}  {position}")
     for c in report.failed:
         lines.append(f"FAILED {c.name}: {c.reason}")
