@@ -159,5 +159,9 @@ def test_without_room_in_shared_memory_the_copy_is_encoded_here(clip, tmp_path, 
     monkeypatch.setattr(review_encoder, "_shm_room", lambda: 0)  # a full /dev/shm: writing would SIGBUS
     with ReviewEncoder() as enc:
         job = enc.write(frames, tmp_path / "fallback.mp4")
+        # the caller releases the tee's pictures at once and the next tee overwrites them (they
+        # are reused): the copy encoded here is made from its own copy of them
+        frames.release()
+        teed(clip, 160)
         assert job.result(timeout=60).read_bytes() == (tmp_path / "here.mp4").read_bytes()
         assert not enc._free and not enc.running  # no block made, no child needed

@@ -499,6 +499,47 @@ def test_review_frames_halve_yuv420p_planes_to_their_two_by_two_means():
     assert np.abs(half.astype(int) - reference).max() <= 2
 
 
+def test_review_frames_reuse_the_pictures_they_drop_and_make_the_same_copy(clips, tmp_path, monkeypatch):
+    import trackkit.video as video
+
+    src = clips["cfr"]
+    fresh = ReviewFrames(src, max_width=W // 2)
+    monkeypatch.setattr(video, "_PICTURES", video._PicturePool(0))  # nothing kept: every picture new
+    with read_frames(src, start=0.5, stop=0.7, tap=fresh) as reader:
+        for _ in reader:
+            pass
+    fresh.write(tmp_path / "fresh.mp4")
+
+    pool = video._PicturePool(2**30)
+    monkeypatch.setattr(video, "_PICTURES", pool)
+    first = ReviewFrames(src, max_width=W // 2)
+    with read_frames(src, start=0.3, stop=0.7, tap=first) as reader:  # other frames: other pictures
+        for _ in reader:
+            pass
+    n = len(first)
+    first.keep(0.4, 0.5)  # the dropped pictures are free for the next tee
+    dropped = n - len(first)
+    assert dropped > 0 and pool._bytes == dropped * (H * 3 // 4) * (W // 2)
+    first.release()
+    assert len(first) == 0 and pool._bytes == n * (H * 3 // 4) * (W // 2)
+    reused = {id(p) for p in pool._free[(H * 3 // 4, W // 2)]}
+    again = ReviewFrames(src, max_width=W // 2)
+    with read_frames(src, start=0.5, stop=0.7, tap=again) as reader:
+        for _ in reader:
+            pass
+    assert {id(p) for p in again._pictures} <= reused  # every picture a reused array, overwritten in full
+    again.write(tmp_path / "again.mp4")
+    assert (tmp_path / "again.mp4").read_bytes() == (tmp_path / "fresh.mp4").read_bytes()
+    # a pool gives back no more than its capacity, and never an array another one views
+    small = video._PicturePool(3 * (H * 3 // 4) * (W // 2))
+    pictures = [np.zeros((H * 3 // 4, W // 2), np.uint8) for _ in range(5)]
+    small.give(pictures + [pictures[0][:10]])
+    assert sum(len(v) for v in small._free.values()) == 3
+    with pytest.raises(ValueError, match="C-contiguous uint8 array of shape"):
+        video._halve_yuv420p(av.VideoFrame.from_ndarray(np.zeros((H * 3 // 2, W), np.uint8), format="yuv420p"),
+                             np.zeros((H, W), np.uint8))
+
+
 def test_review_frames_keep_and_cover_a_stretch(clips, tmp_path):
     frames = ReviewFrames(clips["cfr"], max_width=100)
     with read_frames(clips["cfr"], start=0.5, stop=0.8, tap=frames) as reader:

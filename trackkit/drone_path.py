@@ -2687,5 +2687,7 @@ def _drone_pass(video: str | os.PathLike, gcps: Sequence[Any], *, camera: Any, h
         elif len(copy_frames):
             copy_frames.write(review_copy.path, crf=review_copy.crf, preset=review_copy.preset)
             copy_path = Path(review_copy.path)
+    if copy_frames is not None:
+        copy_frames.release()  # encoded or copied: the next tee reuses the pictures
     logger.info("%s: single pass decoded %d of %d frames", label, decoded, count)
     return DroneClipResult(ground, path, copy_path, decoded, copy_job)

@@ -544,6 +544,9 @@ class _NearReviewCopies:
                                                          preset=settings.preset, strict=False)
         except (ValueError, OSError) as exc:  # one camera's copy, not the throw
             logger.warning("throw %s: %s review copy not started: %s", self.throw.id, role, exc)
+        finally:
+            if frames is not None:
+                frames.release()  # the encoder has its own copy: the next tee reuses the pictures
 
     def start_all(self, measurement) -> None:
         """Start every camera's copy: around its measured release where there is one, else (a

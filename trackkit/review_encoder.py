@@ -368,7 +368,9 @@ class ReviewEncoder:
         job = {"kind": "frames", "info": frames.info, "dst": str(dst), "shape": (rows, width), "pts": pts,
                "max_width": width, "codec": codec, "crf": crf, "preset": preset}
         block = self._block(len(pictures) * rows * width)
-        if block is None:  # no room in shared memory: this copy is encoded here
+        if block is None:  # no room in shared memory: this copy is encoded here, from its own
+            # pictures (the caller may release the tee's once this returns: the next tee reuses them)
+            pictures = [p.copy() if isinstance(p, np.ndarray) else p for p in pictures]
             return self._in_process(job, None, future, pictures)
         target = np.ndarray((len(pictures), rows, width), dtype=np.uint8, buffer=block.shm.buf)
         for k, picture in enumerate(pictures):

@@ -69,6 +69,7 @@ import logging
 import math
 import numbers
 import os
+import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from fractions import Fraction
@@ -1439,6 +1440,57 @@ def transcode_review_copy(src: PathLike, dst: PathLike, *, max_width: int = 960,
     return probe(dst)
 
 
+#: Bytes of free tee pictures a process keeps for the next review copies (:class:`_PicturePool`):
+#: a sample throw's near tee holds up to 3 x 274 pictures of 194 kB (480x270 I420) before
+#: they are trimmed, its drone tee up to 200 of 346 kB (640x360).
+REVIEW_PICTURE_POOL_BYTES = 160 * 2**20
+
+
+class _PicturePool:
+    """Free I420 arrays of the 2 x 2 tee (:func:`_halve_yuv420p`), reused from frame to frame
+    and from throw to throw.
+
+    A fresh array per teed frame cost a sample throw 30 000-40 000 page faults (its ~900 pictures,
+    160-190 MB, are freed when the copies are handed to the encoder, glibc returns the memory to
+    the system, and the next throw's tee faults it in again): in a decode-and-tee loop over
+    sample_102/01's three near videos, 0.06-0.08 s of the tee's 0.11-0.13 s of CPU. Arrays come
+    back through :meth:`ReviewFrames.keep` (the frames it drops) and :meth:`ReviewFrames.release`.
+    Thread-safe (the drone thread and the main thread tee at once).
+
+    Parameters
+    ----------
+    capacity : int
+        Bytes of free arrays kept; arrays given back beyond it are freed.
+    """
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = int(capacity)
+        self._free: dict[tuple[int, int], list[np.ndarray]] = {}
+        self._bytes = 0
+        self._lock = threading.Lock()
+
+    def take(self, shape: tuple[int, int]) -> np.ndarray:
+        """A (rows, width) uint8 array, reused if one is free (its contents are garbage)."""
+        with self._lock:
+            free = self._free.get(shape)
+            if free:
+                self._bytes -= free[-1].nbytes
+                return free.pop()
+        return np.empty(shape, np.uint8)
+
+    def give(self, pictures) -> None:
+        """Return tee arrays nothing else views any more (other pictures are ignored)."""
+        with self._lock:
+            for picture in pictures:
+                if (isinstance(picture, np.ndarray) and picture.base is None and picture.flags.c_contiguous
+                        and self._bytes + picture.nbytes <= self.capacity):
+                    self._free.setdefault(picture.shape, []).append(picture)
+                    self._bytes += picture.nbytes
+
+
+_PICTURES = _PicturePool(REVIEW_PICTURE_POOL_BYTES)
+
+
 class ReviewFrames:
     """Downscaled pictures of frames decoded for another purpose, kept for a review copy.
 
@@ -1484,7 +1536,7 @@ class ReviewFrames:
         self._pts.append(float(pts))
         w, h = self.size
         if frame.format.name == "yuv420p" and (frame.width, frame.height) == (2 * w, 2 * h):
-            self._pictures.append(_halve_yuv420p(frame))
+            self._pictures.append(_halve_yuv420p(frame, _PICTURES.take((h * 3 // 2, w))))
         else:
             self._pictures.append(frame.reformat(width=w, height=h, format="yuv420p",
                                                  interpolation=self.interpolation))
@@ -1498,10 +1550,21 @@ class ReviewFrames:
         return np.asarray(self._pts, dtype=float)
 
     def keep(self, start: float, stop: float) -> None:
-        """Drop every kept frame outside ``start <= pts < stop`` (s)."""
-        kept = [(t, p) for t, p in zip(self._pts, self._pictures) if start <= t < stop]
-        self._pts = [t for t, _ in kept]
-        self._pictures = [p for _, p in kept]
+        """Drop every kept frame outside ``start <= pts < stop`` (s); their pictures are reused."""
+        inside = [start <= t < stop for t in self._pts]
+        _PICTURES.give([p for p, k in zip(self._pictures, inside) if not k])
+        self._pts = [t for t, k in zip(self._pts, inside) if k]
+        self._pictures = [p for p, k in zip(self._pictures, inside) if k]
+
+    def release(self) -> None:
+        """Drop every kept frame, their pictures to be reused by the next tee.
+
+        Call it once the pictures have been encoded or copied (:meth:`write`,
+        :meth:`trackkit.review_encoder.ReviewEncoder.write`) and nothing else holds them: a
+        later tee overwrites them.
+        """
+        _PICTURES.give(self._pictures)
+        self._pts, self._pictures = [], []
 
     def covers(self, start: float, stop: float) -> bool:
         """Whether the kept frames span ``[start, stop)`` (s), to within a frame period."""
@@ -1611,13 +1674,15 @@ def encode_review_pictures(info: VideoInfo, dst: PathLike, pictures, pts, *, max
     return probe(dst)
 
 
-def _halve_yuv420p(frame: av.VideoFrame) -> np.ndarray:
+def _halve_yuv420p(frame: av.VideoFrame, out: np.ndarray | None = None) -> np.ndarray:
     """A yuv420p frame at half its size, as one I420 array.
 
     Parameters
     ----------
     frame : av.VideoFrame
         yuv420p, with even width and height and both halves even.
+    out : ndarray, shape (3 * H / 4, W / 2), uint8, optional
+        Written in full and returned (a reused array: :class:`_PicturePool`); a new one if not given.
 
     Returns
     -------
@@ -1633,7 +1698,11 @@ def _halve_yuv420p(frame: av.VideoFrame) -> np.ndarray:
     review copy's tee was a visible part of a small throw's recording time.
     """
     w, h = frame.width // 2, frame.height // 2
-    out = np.empty((h * 3 // 2, w), dtype=np.uint8)
+    if out is None:
+        out = np.empty((h * 3 // 2, w), dtype=np.uint8)
+    elif out.shape != (h * 3 // 2, w) or out.dtype != np.uint8 or not out.flags.c_contiguous:
+        raise ValueError(f"out must be a C-contiguous uint8 array of shape {(h * 3 // 2, w)}, got "
+                         f"{out.dtype} {out.shape}")
     chroma = out[h:].reshape(2, h // 2, w // 2)  # I420: U then V, each (h/2, w/2) packed
     for k, target in enumerate((out[:h], chroma[0], chroma[1])):
         cv2.resize(_plane(frame, k), (target.shape[1], target.shape[0]), dst=target, interpolation=cv2.INTER_AREA)
