@@ -35,10 +35,10 @@ import math
 import os
 import pickle
 import signal
-import struct
 import subprocess
 import sys
 import threading
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any, Literal
 
@@ -69,32 +69,14 @@ class EncoderError(OSError):
 
 
 # ------------------------------------------------------------------------------ wire format
-def _send(fd: int, message: Any) -> None:
-    """Write one length-prefixed pickled message to the pipe `fd` (blocking, whole)."""
-    data = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
-    view = memoryview(struct.pack("<Q", len(data)) + data)
-    while view:
-        view = view[os.write(fd, view):]
-
-
-def _read_exact(fd: int, size: int) -> bytes | None:
-    chunks, left = [], size
-    while left:
-        chunk = os.read(fd, left)
-        if not chunk:
-            return None  # the other end closed
-        chunks.append(chunk)
-        left -= len(chunk)
-    return b"".join(chunks)
-
-
-def _receive(fd: int) -> Any:
-    """One message from the pipe `fd`; None when the other end closed."""
-    header = _read_exact(fd, 8)
-    if header is None:
+# Both pipes carry pickled messages as multiprocessing.connection.Connection frames them (a length
+# prefix, then the pickle); each end wraps its raw pipe descriptor in one.
+def _receive(connection: Connection) -> Any:
+    """One message from `connection`; None when the other end closed (or sent garbage)."""
+    try:
+        return connection.recv()
+    except (EOFError, OSError, pickle.UnpicklingError):
         return None
-    data = _read_exact(fd, struct.unpack("<Q", header)[0])
-    return None if data is None else pickle.loads(data)
 
 
 def _encode(job: dict, buffer=None, pictures=None) -> str:
@@ -119,9 +101,11 @@ def _encode(job: dict, buffer=None, pictures=None) -> str:
 
 
 # ------------------------------------------------------------------------------------- child
-def _child_main(requests: int, replies: int, jobs: int) -> int:
+def _child_main(requests_fd: int, replies_fd: int, jobs: int) -> int:
     """The encoder process: encode each request, `jobs` at a time, until the request pipe closes."""
     from multiprocessing import resource_tracker, shared_memory
+
+    requests, replies = Connection(requests_fd, writable=False), Connection(replies_fd, readable=False)
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the parent decides
     if NICENESS:
@@ -156,7 +140,7 @@ def _child_main(requests: int, replies: int, jobs: int) -> int:
             kind = "ValueError" if isinstance(exc, ValueError) else "OSError" if isinstance(exc, OSError) else ""
             reply = (job_id, (kind, str(exc) if kind else f"{type(exc).__name__}: {exc}"))
         with lock:
-            _send(replies, reply)
+            replies.send(reply)
 
     pool = futures.ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="review-encoder")
     while True:
@@ -236,7 +220,7 @@ class ReviewEncoder:
         self._next_id = 0
         self._starts = 0
         self._process: subprocess.Popen | None = None
-        self._requests = self._replies = -1
+        self._requests: Connection | None = None
         self._reader: threading.Thread | None = None
         self._fallback: futures.ThreadPoolExecutor | None = None
         self._closed = False
@@ -255,8 +239,8 @@ class ReviewEncoder:
             if self.running:
                 return True
             if self._process is not None:  # died, and its reply reader has not seen it yet
-                os.close(self._requests)
-                self._process, self._requests = None, -1
+                self._requests.close()
+                self._process, self._requests = None, None
             if self._starts >= MAX_STARTS:
                 return False
             self._starts += 1
@@ -280,8 +264,9 @@ class ReviewEncoder:
                 return False
             os.close(requests_read)
             os.close(replies_write)
-            self._process, self._requests, self._replies = process, requests_write, replies_read
-            self._reader = threading.Thread(target=self._read_replies, args=(process, replies_read), daemon=True,
+            self._process, self._requests = process, Connection(requests_write, readable=False)
+            replies = Connection(replies_read, writable=False)
+            self._reader = threading.Thread(target=self._read_replies, args=(process, replies), daemon=True,
                                             name="review-encoder-replies")
             self._reader.start()
             logger.debug("review encoder started (pid %d)", process.pid)
@@ -301,13 +286,13 @@ class ReviewEncoder:
                 return
             self._closed = True
             process, requests = self._process, self._requests
-            self._process, self._requests = None, -1
+            self._process, self._requests = None, None
         if process is not None:
             try:
-                _send(requests, ("stop",))
+                requests.send(("stop",))
             except OSError:
                 pass
-            os.close(requests)
+            requests.close()
             try:
                 process.wait(timeout)
             except subprocess.TimeoutExpired:
@@ -399,7 +384,7 @@ class ReviewEncoder:
             if self.start():
                 self._pending[job_id] = (future, block, Path(job["dst"]), self._process)
                 try:
-                    _send(self._requests, ("job", job_id, job))
+                    self._requests.send(("job", job_id, job))
                     return future
                 except OSError as exc:  # the child is gone; the reader fails what it had
                     self._pending.pop(job_id, None)
@@ -463,20 +448,17 @@ class ReviewEncoder:
                 old = self._free.pop(0)
                 if self.running:
                     try:
-                        _send(self._requests, ("forget", old.name))
+                        self._requests.send(("forget", old.name))
                     except OSError:
                         pass
                 old.destroy()
 
     # -------------------------------------------------------------------- replies
-    def _read_replies(self, process: subprocess.Popen, fd: int) -> None:
+    def _read_replies(self, process: subprocess.Popen, replies: Connection) -> None:
         """Resolve the futures as the child's replies come (a thread; blocked in ``read`` between)."""
         try:
             while True:
-                try:
-                    message = _receive(fd)
-                except (OSError, EOFError, pickle.UnpicklingError):
-                    message = None
+                message = _receive(replies)
                 if message is None:
                     break
                 job_id, error = message
@@ -491,14 +473,14 @@ class ReviewEncoder:
                     kind, text = error
                     future.set_exception({"ValueError": ValueError, "OSError": OSError}.get(kind, EncoderError)(text))
         finally:
-            os.close(fd)
+            replies.close()
             code = process.wait()
             with self._lock:
                 if self._process is process:
                     self._process = None
-                    if self._requests >= 0:
-                        os.close(self._requests)
-                        self._requests = -1
+                    if self._requests is not None:
+                        self._requests.close()
+                        self._requests = None
                     if code != 0:
                         logger.warning("review encoder (pid %d) exited with code %s", process.pid, code)
                 self._fail_pending(process, f"the review encoder (pid {process.pid}) exited with code {code}")
