@@ -1515,7 +1515,8 @@ class ReviewFrames:
     Notes
     -----
     A 480x270 yuv420p picture is 194 kB: a 1000-frame clip holds about 190 MB until
-    :meth:`keep` trims it. Holding the decoded pictures themselves and downscaling only the
+    :meth:`keep` trims it. The 2 x 2 tee's pictures are reused arrays (:class:`_PicturePool`):
+    :meth:`keep` gives back those it drops, :meth:`release` all of them once encoded or copied. Holding the decoded pictures themselves and downscaling only the
     frames a copy needs costs as much CPU (page faults on the decoder's fresh buffers, measured
     with perf on the sample preset) and 4-30 times the memory.
     """
