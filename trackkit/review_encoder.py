@@ -322,7 +322,7 @@ class ReviewEncoder:
         """Encode the kept frames of `frames` in ``start <= pts < stop`` as ``dst``.
 
         What :meth:`trackkit.video.ReviewFrames.write` makes, the same file. The pictures are
-        copied now (`frames` may be trimmed or dropped once this returns).
+        copied now (`frames` may be trimmed, dropped or released once this returns).
 
         Parameters
         ----------
