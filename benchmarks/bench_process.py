@@ -12,7 +12,8 @@ its videos (PyAV, every frame, threaded, no pixel conversion) and their ratio, t
 the recording (``recording_extra_s``: the recording step itself; ``recording_overhead_s``: the
 throw's time with recording minus without, which also counts the review copies: their pictures
 teed from the near cameras' search pass and the drone pass, encoded beside the other steps), and the errors against the truth
-(``trackkit.pipeline.score_against_truth``). With ``--repeat N`` both configurations run N times,
+(``trackkit.pipeline.score_against_truth``), and per release parameter the share of throws
+whose error is within the run's reported uncertainty (``coverage``). With ``--repeat N`` both configurations run N times,
 alternating, and every time is the median over the runs (``process_s_runs`` lists them).
 """
 
@@ -153,6 +154,14 @@ def main(argv=None) -> int:
             "within_drone_targets": {k: bool(abs(score.get(k, float("nan"))) <= v) for k, v in TARGETS.items()},
         }
     ratios = [v["ratio"] for v in throws.values() if v["ratio"] is not None]
+    # the share of measured values within their reported uncertainty, per release parameter
+    covered: dict[str, list[bool]] = {}
+    for value in throws.values():
+        for key, error in value["errors"].items():
+            name = key.removesuffix("_error")
+            uncertainty = value["errors"].get(f"{name}_uncertainty", float("nan")) if key.endswith("_error") else float("nan")
+            if math.isfinite(error) and math.isfinite(uncertainty):
+                covered.setdefault(name, []).append(abs(error) <= uncertainty)
     report = {
         "benchmark": "trackkit process",
         "session": str(session_dir),
@@ -166,7 +175,9 @@ def main(argv=None) -> int:
         "median_recording_overhead_fraction": float(np.median(
             [v["recording_overhead_fraction"] for v in throws.values() if v["recording_overhead_fraction"] is not None]))
         if throws else None,
-        "targets": {"ratio_max": 1.5, "recording_overhead_fraction_max": 0.2, **TARGETS},
+        "coverage": {name: float(np.mean(flags)) for name, flags in covered.items()},
+        "coverage_counts": {name: len(flags) for name, flags in covered.items()},
+        "targets": {"ratio_max": 1.5, "recording_overhead_fraction_max": 0.2, "coverage_min": 0.9, **TARGETS},
     }
     print(json.dumps(_round(report), indent=1))
     if not args.keep:
