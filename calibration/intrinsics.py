@@ -23,6 +23,8 @@ from calibration.video import FootageError, footage_info, footage_label, iter_fr
 logger = logging.getLogger(__name__)
 
 LENSES = ("standard", "fisheye")
+#: ``distortion`` settings: choose the fewest terms that fit (``auto``) or fit them all (``full``)
+DISTORTIONS = ("auto", "full")
 
 #: Distortion models tried per lens, fewest terms first: (terms, OpenCV flags fixing the others).
 #: Standard: k1 k2 p1 p2 | k1 k2 p1 p2 k3 (the tangential terms stay: without them the principal
@@ -259,8 +261,8 @@ def calibrate_views(
     """
     if lens not in LENSES:
         raise ValueError(f"lens: expected one of {LENSES}, got {lens!r}")
-    if distortion not in ("auto", "full"):
-        raise ValueError(f"distortion: expected 'auto' or 'full', got {distortion!r}")
+    if distortion not in DISTORTIONS:
+        raise ValueError(f"distortion: expected one of {DISTORTIONS}, got {distortion!r}")
     views = list(views)
     if len(views) < min_views:
         return _failed(

@@ -17,7 +17,7 @@ import numpy as np
 from calibration.board import BOARD_TYPES, Board
 from calibration.camera import ROLES
 from calibration.drone import GroundControlPoint
-from calibration.intrinsics import LENSES
+from calibration.intrinsics import DISTORTIONS, LENSES
 
 logger = logging.getLogger(__name__)
 
@@ -50,6 +50,7 @@ class CameraConfig:
     lens: str = "standard"
     model: str = ""
     intrinsics: Path | None = None
+    distortion: str = "auto"
     extrinsics: BoardExtrinsics | None = None
     scene_points: tuple[ScenePoint, ...] = ()
     height: float | None = None
@@ -142,6 +143,9 @@ def _parse_camera(path: Path, session_dir: Path, name: str, table: Any) -> Camer
     lens = table.get("lens", "standard")
     if lens not in LENSES:
         raise key_error(path, f"{where}.lens", f"expected one of {LENSES}, got {lens!r}")
+    distortion = table.get("distortion", "auto")
+    if distortion not in DISTORTIONS:
+        raise key_error(path, f"{where}.distortion", f"expected one of {DISTORTIONS}, got {distortion!r}")
     model = table.get("model", "")
     if not isinstance(model, str):
         raise key_error(path, f"{where}.model", f"expected a string, got {model!r}")
@@ -184,7 +188,7 @@ def _parse_camera(path: Path, session_dir: Path, name: str, table: Any) -> Camer
     reuse = _file(path, session_dir, f"{where}.reuse", table["reuse"]) if "reuse" in table else None
     reuse_camera = _string(path, f"{where}.reuse_camera", table["reuse_camera"]) if "reuse_camera" in table else None
     return CameraConfig(
-        name=name, role=role, lens=lens, model=model, intrinsics=intrinsics, extrinsics=extrinsics,
+        name=name, role=role, lens=lens, model=model, intrinsics=intrinsics, distortion=distortion, extrinsics=extrinsics,
         scene_points=tuple(scene_points), height=height, ground_video=ground_video, reuse=reuse, reuse_camera=reuse_camera,
     )
 

@@ -161,5 +161,5 @@ def test_a_lens_that_needs_every_distortion_term_keeps_them():
 def test_distortion_option_is_validated():
     from calibration.intrinsics import calibrate_views
 
-    with pytest.raises(ValueError, match="distortion: expected 'auto' or 'full'"):
+    with pytest.raises(ValueError, match="distortion: expected one of"):
         calibrate_views([], (640, 480), distortion="some")

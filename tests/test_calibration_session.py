@@ -116,6 +116,7 @@ intrinsics = "calibration/side_intrinsics.mp4"
     [
         ("[cameras.back]\nrole = 'top'\n", r"cameras.back.role"),
         ("[cameras.back]\nlens = 'wide'\n", r"cameras.back.lens"),
+        ("[cameras.back]\ndistortion = 'k3'\n", r"cameras.back.distortion: expected one of \('auto', 'full'\)"),
         ("[board]\ntype = 'charuco'\nsquares_x = 9\n", r"board.squares_y"),
         ("[cameras.back]\nintrinsics = 'a.mp4'\n", r"board: missing"),
         ("[[ground_control]]\nname = 'c1'\nx = 1.0\n", r"ground_control\[0\].y"),
@@ -126,3 +127,28 @@ def test_config_errors_name_the_key(tmp_path, body, message):
     write(tmp_path / "session.toml", body)
     with pytest.raises(ValueError, match=message):
         load_calibration_config(tmp_path)
+
+
+def test_distortion_setting_is_read_per_camera(tmp_path):
+    write(tmp_path / "session.toml", "[cameras.back]\ndistortion = 'full'\n[cameras.side]\n")
+    config = load_calibration_config(tmp_path)
+    assert config.cameras["back"].distortion == "full" and config.cameras["side"].distortion == "auto"
+
+
+def test_calibrate_session_passes_the_distortion_setting(tmp_path, monkeypatch):
+    import trackkit.calibrate
+    from calibration.intrinsics import IntrinsicsResult
+
+    write(tmp_path / "calibration/back_intrinsics.mp4", "not read: calibrate_intrinsics is replaced")
+    write(tmp_path / "session.toml", BOARD_TOML + "[cameras.back]\nintrinsics = 'calibration/back_intrinsics.mp4'\n"
+          "distortion = 'full'\nscene_points = []\n")
+    seen = {}
+
+    def recorder(source, board, **kwargs):
+        seen.update(kwargs)
+        return IntrinsicsResult(status="failed", reason="recorded")
+
+    monkeypatch.setattr(trackkit.calibrate, "calibrate_intrinsics", recorder)
+    report = calibrate_session(tmp_path)
+    assert seen["distortion"] == "full"
+    assert report.cameras[0].status == "failed" and "recorded" in report.cameras[0].reason

@@ -99,7 +99,8 @@ def _calibrate_camera(cfg: CalibrationConfig, cam: CameraConfig, reuse: Path | N
     if cam.intrinsics is not None and cam.reuse is None:
         if not cam.intrinsics.exists():
             return failed(f"intrinsics footage {rel(cam.intrinsics)} not found")
-        intrinsics = calibrate_intrinsics(cam.intrinsics, cfg.board, name=cam.name, role=cam.role, lens=cam.lens, model=cam.model)
+        intrinsics = calibrate_intrinsics(cam.intrinsics, cfg.board, name=cam.name, role=cam.role, lens=cam.lens, model=cam.model,
+                                          distortion=cam.distortion)
         if not intrinsics.ok:
             return failed(f"intrinsics: {intrinsics.reason}")
         camera = intrinsics.camera
