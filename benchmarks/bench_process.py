@@ -158,8 +158,10 @@ def main(argv=None) -> int:
     covered: dict[str, list[bool]] = {}
     for value in throws.values():
         for key, error in value["errors"].items():
+            if not key.endswith("_error"):
+                continue
             name = key.removesuffix("_error")
-            uncertainty = value["errors"].get(f"{name}_uncertainty", float("nan")) if key.endswith("_error") else float("nan")
+            uncertainty = value["errors"].get(f"{name}_uncertainty", float("nan"))
             if math.isfinite(error) and math.isfinite(uncertainty):
                 covered.setdefault(name, []).append(abs(error) <= uncertainty)
     report = {

@@ -313,13 +313,12 @@ def calibrate_views(
                         ", ".join(f"{t}: {r:.4f} px" for t, r in sorted(tried.items())))
         elif flags:
             terms = 0  # set by the caller's flags; not counted here
-        all_res = np.concatenate(residuals)
         view_rms = np.array([np.sqrt(np.mean(r**2)) for r in residuals])
     except cv2.error as exc:
         return _failed(f"OpenCV calibration did not converge ({lens} lens): {exc.err if hasattr(exc, 'err') else exc}; "
                        "check the lens setting and that views are not all nearly parallel to the image", views_used=len(views))
     K = camera.K
-    rms = float(np.sqrt(np.mean(all_res**2)))
+    rms = _rms(residuals)
     pixels = np.concatenate([v.detection.pixels for v in views])
     coverage, missing = corner_coverage(pixels, size)
     warnings = []
