@@ -38,7 +38,8 @@ DISTORTION_MODELS = {
 #: model's: its misfit over the views is then under a seventh of the corner noise
 #: (sqrt(1.01^2 - 1) = 0.14), while its higher terms are not left free to bend the lens where no
 #: view constrains it (the image corners the board rarely reaches). Terms that are truly zero
-#: lower the RMS by about 0.05 % (two of ~4000 residuals); the sessions' fisheyes 0.01-0.5 %.
+#: lower the RMS by about 0.05 % (two of ~4000 residuals); two terms against four on the sample
+#: sessions' fisheyes (all their views): 0.001-1.07 %, median 0.09 %.
 DISTORTION_RMS_FACTOR = 1.01
 CORNER_NAMES = ("top-left", "top-right", "bottom-left", "bottom-right")
 
