@@ -109,6 +109,21 @@ def test_background_mesh_matches_preset(tmp_path):
     assert re.search(r"disc \{ level \(7 7\)", snappy)
 
 
+def test_curvature_level_refines_only_where_the_surface_bends(tmp_path):
+    stl = ellipsoid_stl(tmp_path / "d.stl")
+    sweep = aero.write_case(stl, tmp_path / "s", alphas=[0],
+                            preset=aero.PRESETS["coarse"].with_(curvature_level=8))
+    snappy = (sweep.case_dir(0) / "system" / "snappyHexMeshDict").read_text()
+    assert re.search(r"disc \{ level \(7 8\)", snappy)
+    assert re.search(r"resolveFeatureAngle 30;", snappy)
+    # A manifest written before the field existed still loads as the same preset.
+    manifest = tmp_path / "s" / "aero.json"
+    data = json.loads(manifest.read_text())
+    data["preset"].pop("curvature_level")
+    manifest.write_text(json.dumps(data))
+    assert aero.load_sweep(tmp_path / "s").preset == aero.PRESETS["coarse"]
+
+
 # ----------------------------------------------------------------------------------------
 # Synthetic solver output
 
@@ -274,6 +289,8 @@ def test_presets_validate():
     assert set(aero.PRESETS) == {"smoke", "coarse", "fine"}
     with pytest.raises(ValueError, match="window"):
         aero.PRESETS["smoke"].with_(window=10_000)
+    with pytest.raises(ValueError, match="curvature_level"):
+        aero.PRESETS["coarse"].with_(curvature_level=6)  # below surface_level 7
     with pytest.raises(ValueError, match="preset"):
         aero.get_preset("medium")
 

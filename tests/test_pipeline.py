@@ -415,7 +415,8 @@ def test_release_measurement_gets_the_throws_disc_and_wind(tmp_path, monkeypatch
         raise RuntimeError("recorded")
 
     monkeypatch.setattr(trackkit.release, "measure_release", recorder)
-    params, _, measurement = pipeline._measure_release(session, throw, {"side": object()}, "", ProcessSettings(**FAST))
+    params, _, measurement = pipeline._measure_release(session, throw, throw.load_disc(), {"side": object()}, "",
+                                                       ProcessSettings(**FAST))
     cd5 = load_disc("cd5")
     # (the default is dd2's flight model in calm air)
     assert seen["disc"].name == cd5.name != load_disc("dd2").name

@@ -373,11 +373,13 @@ def _load_cameras(path: Path | None) -> tuple[dict, dict, str]:
     return cameras, extras, ""
 
 
-def _measure_release(session: Session, throw: Throw, cameras: dict, calibration_problem: str, settings,
+def _measure_release(session: Session, throw: Throw, disc, cameras: dict, calibration_problem: str, settings,
                      review: dict | None = None) -> tuple:
     """(parameters {name: _Parameter}, release_position (3,), measurement or None).
 
-    ``review`` goes to :func:`trackkit.release.measure_release` (the review copies' pictures).
+    ``disc`` is the throw's :class:`simcore.Disc` (its outline's size and its flight model, which
+    predicts the attitude's change and the path's curvature after release). ``review`` goes to
+    :func:`trackkit.release.measure_release` (the review copies' pictures).
     """
     params = {name: _Parameter() for name in RELEASE_PARAMETERS}
     position = np.full(3, np.nan)
@@ -396,9 +398,6 @@ def _measure_release(session: Session, throw: Throw, cameras: dict, calibration_
             p.reason = reason
         return params, position, None
     try:
-        # the throw's own disc (its outline's size and its flight model, which predicts the
-        # attitude's change and the path's curvature after release) and the throw's wind
-        disc = throw.load_disc()
         measurement = measure_release(throw.folder, near, release_height=throw.release_height,
                                       handedness=session.handedness, style=session.style,
                                       diameter=float(disc.diameter), disc=disc, wind=throw.wind, review=review)
@@ -984,8 +983,10 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
     # ---- 2. release parameters
     clock = time.perf_counter()
     near_copies = _NearReviewCopies(throw, review_folder) if settings.recording else None
+    # one disc for the measurement and the simulation; session loading has checked the file
+    disc = throw.load_disc()
     params, position, measurement = _measure_release(
-        session, throw, cameras, calibration_problem, settings,
+        session, throw, disc, cameras, calibration_problem, settings,
         review=near_copies.collectors if near_copies is not None else None)
     timings["release_s"] = time.perf_counter() - clock
     table = _session_release(session.document, throw)
@@ -1042,7 +1043,6 @@ def process_throw(session: Session, throw: Throw, context: _Context) -> ThrowRes
     # ---- 4. simulation, iterated with the drone path's parallax
     from simcore import Wind, compare_paths, monte_carlo, simulate
 
-    disc = throw.load_disc()
     wind = throw.wind
     near_yaw = (params["yaw_deg"].value, params["yaw_deg"].uncertainty, params["yaw_deg"].provenance or "near cameras")
     near_yaw_reason = params["yaw_deg"].reason

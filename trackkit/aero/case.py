@@ -328,6 +328,9 @@ disc.stl
 """)
 
     layers = preset.layers
+    # snappy refines a surface cell from the first level to the second where the surface normals
+    # inside it differ by more than resolveFeatureAngle: the rim's nose, not the flat plate.
+    surface_max = preset.surface_level if preset.curvature_level is None else preset.curvature_level
     _foam_file(sysd / "snappyHexMeshDict", "snappyHexMeshDict", f"""
 castellatedMesh true;
 snap            true;
@@ -350,7 +353,7 @@ castellatedMeshControls
     features ( {{ file "disc.eMesh"; level {preset.feature_level}; }} );
     refinementSurfaces
     {{
-        disc {{ level ({preset.surface_level} {preset.surface_level}); patchInfo {{ type wall; }} }}
+        disc {{ level ({preset.surface_level} {surface_max}); patchInfo {{ type wall; }} }}
     }}
     resolveFeatureAngle 30;
     refinementRegions

@@ -35,7 +35,12 @@ class Preset:
     surface_level : int
         Refinement level of the cells that touch the disc.
     feature_level : int
-        Refinement level along the disc's feature edges (rim corners).
+        Refinement level along the disc's feature edges (sharp corners; a smooth mesh such as
+        the reference discs has none).
+    curvature_level : int or None
+        Refinement level of the surface cells across which the disc's surface turns by more
+        than 30 degrees (the rim's nose and the corners under it); None: ``surface_level``
+        everywhere.
     near_level, wake_level : int
         Levels in a box around the disc and in a box that runs ``wake_length`` D downstream.
     wake_length : float
@@ -81,6 +86,7 @@ class Preset:
     tolerance: dict = field(default_factory=lambda: {"Cl": 0.01, "Cd": 0.004, "Cm": 0.004})
     max_residual: float = 1e-2
     min_iterations: int | None = None
+    curvature_level: int | None = None
     speed: float = 26.9
     nu: float = 1.5e-5
     turbulence_intensity: float = 0.01
@@ -100,6 +106,10 @@ class Preset:
             value = getattr(self, key)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"preset {self.name!r}: {key} must be a positive integer, got {value!r}")
+        if self.curvature_level is not None and not (
+                isinstance(self.curvature_level, int) and self.curvature_level >= self.surface_level):
+            raise ValueError(f"preset {self.name!r}: curvature_level must be None or an integer of at "
+                             f"least surface_level ({self.surface_level}), got {self.curvature_level!r}")
         if self.min_iterations is not None and not (
                 isinstance(self.min_iterations, int) and self.window <= self.min_iterations <= self.iterations):
             raise ValueError(f"preset {self.name!r}: min_iterations must be None or an integer from "
