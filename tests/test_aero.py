@@ -351,3 +351,31 @@ def test_stop_request_rewrites_control_dict(tmp_path):
     assert re.search(r"^stopAt\s+writeNow;", (case / "system" / "controlDict").read_text(), re.M)
     _set_stop_at(case, "endTime")
     assert re.search(r"^stopAt\s+endTime;", (case / "system" / "controlDict").read_text(), re.M)
+
+
+def test_log_finished_serial_and_parallel_but_not_cut_short(tmp_path):
+    from trackkit.aero.results import log_finished
+
+    header = ("Exec   : checkMesh -parallel\n"
+              "sigFpe : Enabling floating point exception trapping (FOAM_SIGFPE).\n\nMesh OK.\n\n")
+    log = tmp_path / "log.checkMesh"
+    log.write_text(header + "End\n\n")
+    assert log_finished(log)
+    log.write_text(header + "End\n\nFinalising parallel run\n")  # OpenFOAM v1912 with -parallel
+    assert log_finished(log)
+    log.write_text(header)
+    assert not log_finished(log)
+    log.write_text(header + "Finalising parallel run\n")
+    assert not log_finished(log)
+    assert not log_finished(tmp_path / "missing.log")
+
+
+def test_fatal_lines_names_a_trapped_exception_not_the_header(tmp_path):
+    from trackkit.aero.run import _fatal_lines
+
+    header = "sigFpe : Enabling floating point exception trapping (FOAM_SIGFPE).\n\nTime = 12\n"
+    log = tmp_path / "log.simpleFoam"
+    log.write_text(header + "smoothSolver:  Solving for Ux\n")
+    assert "floating point" not in _fatal_lines(log)
+    log.write_text(header + "#0  Foam::error::printStack(Foam::Ostream&)\n#1  Foam::sigFpe::sigHandler(int)\n")
+    assert _fatal_lines(log) == "floating point exception (the solution blew up)"

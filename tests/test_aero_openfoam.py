@@ -120,3 +120,21 @@ def test_settled_run_is_asked_to_stop_early(tmp_path):
     control = (sweep.case_dir(0) / "system" / "controlDict").read_text()
     assert "stopAt          writeNow;" in control
     assert (sweep.case_dir(0) / str(result.iterations)).is_dir()  # it wrote before stopping
+
+
+def test_two_mpi_ranks_give_the_serial_coefficients(smoke_sweep, tmp_path):
+    stl, out, _ = smoke_sweep
+    if aero.openfoam_missing(ranks=2):
+        pytest.skip(f"no MPI: {aero.openfoam_missing(ranks=2)}")
+    sweep = aero.write_case(stl, tmp_path / "parallel", preset="smoke", alphas=[0], ranks=2)
+    (result,) = aero.run_sweeps(sweep, settings=aero.RunSettings(nice=19))[sweep.root]
+    assert result.status == "converged", result.message
+    case = sweep.case_dir(0)
+    assert (case / "processor1").is_dir()
+    assert "Finalising parallel run" in (case / "log.simpleFoam").read_text()
+    serial = {r.alpha: r for r in aero.sweep_results(out)}[0.0]
+    # the parallel mesher refines and snaps the same surface; the meshes differ a little
+    assert result.cells == pytest.approx(serial.cells, rel=0.05)
+    assert result.Cl == pytest.approx(serial.Cl, abs=0.01)
+    assert result.Cd == pytest.approx(serial.Cd, rel=0.1)
+    assert result.Cm == pytest.approx(serial.Cm, abs=0.01)

@@ -312,7 +312,10 @@ def _solver_finished(case: Path) -> bool:
 
 
 def log_finished(log: Path) -> bool:
-    """True when an OpenFOAM log ends with ``End`` (the tool finished without an error)."""
+    """True when an OpenFOAM log ends with ``End`` (the tool finished without an error).
+
+    A parallel run (``-parallel``) prints ``Finalising parallel run`` after its ``End``.
+    """
     try:
         with open(log, "rb") as handle:
             handle.seek(0, 2)
@@ -321,6 +324,8 @@ def log_finished(log: Path) -> bool:
             tail = handle.read().decode("utf-8", errors="replace").split()
     except OSError:
         return False
+    if tail[-3:] == ["Finalising", "parallel", "run"]:
+        tail = tail[:-3]
     return bool(tail) and tail[-1] == "End"
 
 

@@ -131,7 +131,9 @@ def _fatal_lines(log: Path) -> str:
     if at >= 0:
         lines = [ln.strip() for ln in text[at:].splitlines()[:8] if ln.strip()]
         return " ".join(lines)[:300]
-    if "Floating point exception" in text or "sigFpe" in text[-5000:]:
+    # every log's header announces "sigFpe : Enabling floating point exception trapping";
+    # a trapped exception prints the signal handler's stack ("sigFpe::sigHandler")
+    if "Floating point exception" in text or "sigFpe::sigHandler" in text[-5000:]:
         return "floating point exception (the solution blew up)"
     tail = [ln.strip() for ln in text.splitlines()[-3:] if ln.strip()]
     return " ".join(tail)[:300]
