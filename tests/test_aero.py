@@ -285,6 +285,18 @@ def test_cli_case_status_and_bad_input(tmp_path, capsys):
     assert "expected angles like" in capsys.readouterr().err
 
 
+def test_cli_layers_override_the_preset(tmp_path, capsys):
+    stl = ellipsoid_stl(tmp_path / "d.stl")
+    assert main(["aero", "case", str(stl), "--out", str(tmp_path / "s"), "--alphas", "0", "--layers", "3"]) == 0
+    assert "preset coarse, 3 prism layer(s)" in capsys.readouterr().out
+    sweep = aero.load_sweep(tmp_path / "s")
+    assert sweep.preset == aero.PRESETS["coarse"].with_(layers=3)
+    snappy = (sweep.case_dir(0) / "system" / "snappyHexMeshDict").read_text()
+    assert "addLayers       true;" in snappy and "nSurfaceLayers 3;" in snappy
+    assert main(["aero", "case", str(stl), "--out", str(tmp_path / "t"), "--layers", "-1"]) == 2
+    assert "layers must be a non-negative integer" in capsys.readouterr().err
+
+
 def test_presets_validate():
     assert set(aero.PRESETS) == {"smoke", "coarse", "fine"}
     with pytest.raises(ValueError, match="window"):

@@ -184,6 +184,8 @@ def _aero_case_args(p):
     p.add_argument("--preset", choices=sorted(PRESETS), default="coarse")
     p.add_argument("--alphas", type=_aero_alphas, default=None,
                    help="angles of attack, degrees: -10,0,10 or -10:30:5 (default -10:30:5)")
+    p.add_argument("--layers", type=int, default=None,
+                   help="prism layers on the disc, overriding the preset's (docs/aero.md: what they change)")
     p.add_argument("--ranks", type=int, default=1, help="MPI ranks per angle (default 1)")
     p.add_argument("--upside-down", action="store_true", help="the file's top is toward -z")
 
@@ -231,15 +233,23 @@ def _aero_sweep_dirs(args) -> list[tuple[Path, Path]]:
     return [(s, out / s.stem) for s in stls]
 
 
+def _aero_preset(args):
+    from trackkit.aero import get_preset
+
+    preset = get_preset(args.preset)
+    return preset if args.layers is None else preset.with_(layers=args.layers)
+
+
 def cmd_aero(args) -> int:
     from trackkit.aero import DEFAULT_ALPHAS, collect, load_sweep, run_sweeps, sweep_results, write_case, write_report
 
     if getattr(args, "alphas", "unset") is None:
         args.alphas = list(DEFAULT_ALPHAS)
     if args.aero_command == "case":
-        sweep = write_case(args.stl, args.out, preset=args.preset, alphas=args.alphas,
+        sweep = write_case(args.stl, args.out, preset=_aero_preset(args), alphas=args.alphas,
                            ranks=args.ranks, upside_down=args.upside_down)
-        print(f"{sweep.root}: {len(sweep.alphas)} case(s), preset {sweep.preset.name}")
+        print(f"{sweep.root}: {len(sweep.alphas)} case(s), preset {sweep.preset.name}, "
+              f"{sweep.preset.layers} prism layer(s)")
         return 0
     if args.aero_command == "run":
         results = run_sweeps(args.dir, workers=args.workers, scheduler=args.scheduler,
@@ -257,7 +267,7 @@ def cmd_aero(args) -> int:
         return 1 if done.skipped else 0
     if args.aero_command == "sweep":
         pairs = _aero_sweep_dirs(args)
-        sweeps = [write_case(stl, out, preset=args.preset, alphas=args.alphas, ranks=args.ranks,
+        sweeps = [write_case(stl, out, preset=_aero_preset(args), alphas=args.alphas, ranks=args.ranks,
                              upside_down=args.upside_down) for stl, out in pairs]
         results = run_sweeps(sweeps, workers=args.workers, scheduler=args.scheduler,
                              settings=_aero_settings(args), alphas=args.only)
