@@ -48,3 +48,15 @@ def test_montecarlo_json(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["landed"] == 100 and out["landing_area_m2"] > 0
     assert out["most_influential"] in out["sensitivity_m"]
+
+
+@pytest.mark.parametrize("argv, level", [
+    (["simulate", *THROW1, "--json"], 0),
+    (["-v", "simulate", *THROW1, "--json"], 1),
+    (["simulate", *THROW1, "--json", "-v"], 1),  # after the command's own arguments, too
+    (["aero", "status", "DIR", "-vv"], 2),
+])
+def test_verbose_before_or_after_the_command(argv, level):
+    from trackkit.cli import build_parser
+
+    assert build_parser().parse_args(argv).verbose == level

@@ -21,7 +21,17 @@ class UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    """Argument errors in one line (``trackkit simulate: error: ...``), exit code 2."""
+    """Argument errors in one line (``trackkit simulate: error: ...``), exit code 2.
+
+    Every command takes ``-v`` (also after its own arguments: ``trackkit aero run DIR -v``).
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # SUPPRESS: a command's parser sets verbose only when -v is given to it, so that it does
+        # not overwrite a -v given before the command
+        self.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
+                          help="more log output")
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
@@ -287,7 +297,7 @@ def cmd_aero(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="trackkit", description=__doc__.splitlines()[0])
-    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    parser.set_defaults(verbose=0)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("simulate", help="simulate one throw with the study's flight model")
