@@ -81,7 +81,7 @@ def throws(disc, reference, ref_dir: Path) -> list[dict]:
 def bench_sweep(path: Path, reference_name: str, include_unconverged: bool = False) -> dict:
     reference = load_disc(reference_name)
     results = aero.sweep_results(path)
-    out = {"sweep": str(path), "preset": aero.load_sweep(path).preset.name,
+    out = {"sweep": str(path), "preset": aero.load_sweep(path).preset.describe(),
            "reference": reference_name, **compare_table(results, reference)}
     ref_dir = _reference_dir()
     accept = {"converged", "unconverged"} if include_unconverged else {"converged"}

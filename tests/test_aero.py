@@ -288,7 +288,7 @@ def test_cli_case_status_and_bad_input(tmp_path, capsys):
 def test_cli_layers_override_the_preset(tmp_path, capsys):
     stl = ellipsoid_stl(tmp_path / "d.stl")
     assert main(["aero", "case", str(stl), "--out", str(tmp_path / "s"), "--alphas", "0", "--layers", "3"]) == 0
-    assert "preset coarse, 3 prism layer(s)" in capsys.readouterr().out
+    assert "preset coarse (layers=3)" in capsys.readouterr().out
     sweep = aero.load_sweep(tmp_path / "s")
     assert sweep.preset == aero.PRESETS["coarse"].with_(layers=3)
     snappy = (sweep.case_dir(0) / "system" / "snappyHexMeshDict").read_text()
@@ -301,6 +301,9 @@ def test_presets_validate():
     assert set(aero.PRESETS) == {"smoke", "coarse", "fine"}
     with pytest.raises(ValueError, match="window"):
         aero.PRESETS["smoke"].with_(window=10_000)
+    assert aero.PRESETS["coarse"].describe() == "coarse"
+    assert aero.PRESETS["coarse"].with_(layers=3, min_iterations=300).describe() == \
+        "coarse (layers=3, min_iterations=300)"
     with pytest.raises(ValueError, match="curvature_level"):
         aero.PRESETS["coarse"].with_(curvature_level=6)  # below surface_level 7
     with pytest.raises(ValueError, match="preset"):

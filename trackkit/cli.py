@@ -258,8 +258,7 @@ def cmd_aero(args) -> int:
     if args.aero_command == "case":
         sweep = write_case(args.stl, args.out, preset=_aero_preset(args), alphas=args.alphas,
                            ranks=args.ranks, upside_down=args.upside_down)
-        print(f"{sweep.root}: {len(sweep.alphas)} case(s), preset {sweep.preset.name}, "
-              f"{sweep.preset.layers} prism layer(s)")
+        print(f"{sweep.root}: {len(sweep.alphas)} case(s), preset {sweep.preset.describe()}")
         return 0
     if args.aero_command == "run":
         results = run_sweeps(args.dir, workers=args.workers, scheduler=args.scheduler,

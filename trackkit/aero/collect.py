@@ -177,7 +177,7 @@ def collect(sweep: SweepCase | str | os.PathLike, out: str | os.PathLike, *,
         "Cl": _numbers(cl), "Cd": _numbers(cd), "Cm": _numbers(cm),
         "cfd_alpha": [float(r.alpha) for r in used],
         "cfd_status": {float(r.alpha): r.status for r in used},
-        "cfd_preset": sweep.preset.name,
+        "cfd_preset": sweep.preset.describe(),
         "fill_source": fill_name,
         "source": f"trackkit.aero sweep {sweep.root} of {sweep.source}",
     }

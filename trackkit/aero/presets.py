@@ -124,6 +124,14 @@ class Preset:
         """A copy with some fields changed (validated like a new preset)."""
         return replace(self, **changes)
 
+    def describe(self) -> str:
+        """The name, and the fields that differ from the named preset's: ``coarse (layers=3)``."""
+        base = PRESETS.get(self.name)
+        if base is None or base == self:
+            return self.name
+        changed = [f"{k}={v}" for k, v in self.__dict__.items() if k != "name" and getattr(base, k) != v]
+        return f"{self.name} ({', '.join(changed)})"
+
     def to_dict(self) -> dict:
         """Plain mapping of every field (for the case manifest)."""
         return {k: (dict(v) if isinstance(v, dict) else v) for k, v in self.__dict__.items()}
