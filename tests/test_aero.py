@@ -394,3 +394,43 @@ def test_fatal_lines_names_a_trapped_exception_not_the_header(tmp_path):
     assert "floating point" not in _fatal_lines(log)
     log.write_text(header + "#0  Foam::error::printStack(Foam::Ostream&)\n#1  Foam::sigFpe::sigHandler(int)\n")
     assert _fatal_lines(log) == "floating point exception (the solution blew up)"
+
+
+def test_sigterm_stops_the_running_tool(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    sweep = fake_sweep(tmp_path, alphas=(0.0,))
+    tools = tmp_path / "bin"
+    tools.mkdir()
+    pid_file = tmp_path / "tool.pid"
+    for name in ("blockMesh", "surfaceFeatureExtract", "snappyHexMesh", "checkMesh", "simpleFoam"):
+        script = tools / name
+        script.write_text(f"#!/bin/sh\necho $$ > {pid_file}\nexec sleep 60\n")
+        script.chmod(0o755)
+    env = dict(os.environ, PATH=f"{tools}{os.pathsep}{os.environ['PATH']}", WM_PROJECT_DIR=str(tmp_path))
+    runner = subprocess.Popen([sys.executable, "-m", "trackkit.cli", "aero", "run", str(sweep.root)],
+                              env=env, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not (pid_file.is_file() and pid_file.read_text().strip()):
+            assert time.monotonic() < deadline and runner.poll() is None, "the fake blockMesh never started"
+            time.sleep(0.1)
+        tool = int(pid_file.read_text())
+        runner.send_signal(signal.SIGTERM)
+        _, err = runner.communicate(timeout=30)
+        assert runner.returncode == 128 + signal.SIGTERM
+        assert "terminated" in err
+        with pytest.raises(ProcessLookupError):  # stopped and reaped, not left running as an orphan
+            os.kill(tool, 0)
+    finally:
+        runner.kill()
+        runner.communicate()
+        if pid_file.is_file() and pid_file.read_text().strip():
+            try:
+                os.kill(int(pid_file.read_text()), signal.SIGKILL)
+            except ProcessLookupError:
+                pass

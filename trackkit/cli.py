@@ -10,7 +10,9 @@ import argparse
 import json
 import logging
 import math
+import signal
 import sys
+import threading
 from pathlib import Path
 
 log = logging.getLogger("trackkit")
@@ -374,6 +376,11 @@ def main(argv: list[str] | None = None) -> int:
         return int(exc.code or 0)
     logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
                         format="%(levelname)s %(name)s: %(message)s")
+    # SIGTERM (kill, a batch scheduler) unwinds like Ctrl-C, so that the OpenFOAM tools and worker
+    # processes, which run in their own process groups, are stopped and no temporary file stays
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return args.func(args)
     except (UsageError, ValueError, TypeError, FileNotFoundError) as exc:
@@ -384,6 +391,20 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"trackkit {args.command}: interrupted", file=sys.stderr)
         return 130
+    except _Terminated:
+        print(f"trackkit {args.command}: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread (a BaseException, like KeyboardInterrupt)."""
+
+
+def _terminate(signum, frame):
+    raise _Terminated()
 
 
 if __name__ == "__main__":
