@@ -5,9 +5,11 @@ flow box, the background cell size, the snappyHexMesh refinement levels around t
 its wake, the prism layers, the number of SIMPLE iterations and the convergence criterion.
 
 ``smoke`` runs in a minute or two on one core (for tests: the numbers are rough), ``coarse``
-is the 0.6 M-cell set-up that reproduces the published tables at tens of minutes per angle on
-two cores, ``fine`` is the study's set-up (20D x 10D x 10D box, 7 levels to about 0.3 mm,
-15 prism layers, 6000 iterations; about 23 M cells, a cluster job).
+is a 0.9-1.1 M-cell set-up (dd2) at 25-110 minutes per angle on two cores, ``fine`` is the
+study's set-up (20D x 10D x 10D box, 7 levels to about 0.3 mm, 15 prism layers, 6000
+iterations; about 23 M cells, a cluster job). How close ``coarse`` comes to the published dd2
+table, with and without prism layers, is measured in docs/aero.md: not within the 10 % the
+project aims at at every angle.
 """
 
 from __future__ import annotations
@@ -144,8 +146,9 @@ PRESETS: dict[str, Preset] = {
                     cells_per_diameter=2.0, surface_level=4, feature_level=4, near_level=3,
                     wake_level=2, wake_length=2.0, layers=0, iterations=150, write_interval=150,
                     window=30, tolerance={"Cl": 0.1, "Cd": 0.05, "Cm": 0.05}, max_residual=0.5),
-    # ~0.6 M cells: level 7 (0.82 mm) on the surface from a D/2 background, so the thin flight
-    # plate survives snapping; wall functions, no layers.
+    # 0.88-1.06 M cells on dd2: level 7 (0.82 mm) on the surface from a D/2 background, so the
+    # thin flight plate survives snapping; wall functions, no layers (layers=3 measured: better
+    # at -5 degrees and on C_M, worse on C_L and C_D at 0-10 degrees; docs/aero.md).
     "coarse": Preset(name="coarse", upstream=5.0, downstream=15.0, half_width=5.0,
                      cells_per_diameter=2.0, surface_level=7, feature_level=7, near_level=5,
                      wake_level=4, wake_length=3.0, layers=0, iterations=1000, write_interval=250,
