@@ -329,7 +329,8 @@ disc.stl
 
     layers = preset.layers
     # snappy refines a surface cell from the first level to the second where the surface normals
-    # inside it differ by more than resolveFeatureAngle: the rim's nose, not the flat plate.
+    # inside it differ by more than resolveFeatureAngle: the rim's nose and corners, and also a
+    # cell that spans a plate thinner than itself (its top and bottom face opposite ways).
     surface_max = preset.surface_level if preset.curvature_level is None else preset.curvature_level
     _foam_file(sysd / "snappyHexMeshDict", "snappyHexMeshDict", f"""
 castellatedMesh true;

@@ -41,8 +41,8 @@ class Preset:
         the reference discs has none).
     curvature_level : int or None
         Refinement level of the surface cells across which the disc's surface turns by more
-        than 30 degrees (the rim's nose and the corners under it); None: ``surface_level``
-        everywhere.
+        than 30 degrees (the rim's nose and the corners under it, and a flight plate thinner
+        than a cell, whose top and bottom share cells); None: ``surface_level`` everywhere.
     near_level, wake_level : int
         Levels in a box around the disc and in a box that runs ``wake_length`` D downstream.
     wake_length : float
