@@ -425,3 +425,13 @@ def test_release_measurement_gets_the_throws_disc_and_wind(tmp_path, monkeypatch
     assert seen["wind"].direction == pytest.approx(math.radians(WIND[1]))
     # and the failure is a reason per parameter, not an exception
     assert measurement is None and "recorded" in params["speed_mps"].reason
+    # and the pipeline hands that function the throw's disc, the one it also simulates with
+    real, handed = pipeline._measure_release, []
+
+    def spy(session, throw, disc, *args, **kwargs):
+        handed.append(disc)
+        return real(session, throw, disc, *args, **kwargs)
+
+    monkeypatch.setattr(pipeline, "_measure_release", spy)
+    process_session(folder, tmp_path / "out", settings=ProcessSettings(**FAST))
+    assert [d.name for d in handed] == [cd5.name]
