@@ -5,7 +5,7 @@ flow box, the background cell size, the snappyHexMesh refinement levels around t
 its wake, the prism layers, the number of SIMPLE iterations and the convergence criterion.
 
 ``smoke`` runs in a minute or two on one core (for tests: the numbers are rough), ``coarse``
-is a 0.9-1.1 M-cell set-up (dd2) at 25-110 minutes per angle on two cores, ``fine`` is the
+is a 0.9-1.1 M-cell set-up (dd2) at 25-140 minutes per angle on two cores, ``fine`` is the
 study's set-up (20D x 10D x 10D box, 7 levels to about 0.3 mm, 15 prism layers, 6000
 iterations; about 23 M cells, a cluster job). How close ``coarse`` comes to the published dd2
 table, with and without prism layers, is measured in docs/aero.md: not within the 10 % the
