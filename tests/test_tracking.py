@@ -241,12 +241,9 @@ def test_trimming_a_clean_ellipse_keeps_it_whole():
     inv = np.linalg.inv(shape)
     d = np.stack([xx - 44.3, yy - 29.6], -1)
     alpha = (np.einsum("...i,ij,...j->...", d, inv, d) <= 4.0).astype(np.float32)
-    m00, centre, moments = _trim_to_ellipse(alpha, np.array([42.0, 31.0]), shape, 1.1)
-    # the window (10 % beyond the boundary) holds every pixel: the blob's own moments
+    m00, centre = _trim_to_ellipse(alpha, np.array([42.0, 31.0]), shape, 1.1)
+    # the window (10 % beyond the boundary) holds every pixel: the blob's own weight and centroid
     m = cv2.moments(alpha)
     assert m00 == pytest.approx(m["m00"])
     np.testing.assert_allclose(centre, (m["m10"] / m["m00"], m["m01"] / m["m00"]), atol=1e-9)
-    np.testing.assert_allclose(moments, np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"],
-                               rtol=1e-9)
-    np.testing.assert_allclose(moments, shape, rtol=0.05)
     assert _trim_to_ellipse(alpha, np.array([42.0, 31.0]), np.zeros((2, 2)), 1.1) is None

@@ -1093,7 +1093,7 @@ TRIM_SIGMA = 1.0
 
 
 def _trim_to_ellipse(alpha: NDArray, start: NDArray, shape: NDArray, margin: float, iterations: int = 10):
-    """Moments of the part of a blob inside an ellipse of a given shape, centred on that part.
+    """Weight and centroid of the part of a blob inside an ellipse of a given shape, centred on it.
 
     Mean shift with a flat elliptical window: the window is centred on the weighted centroid of
     the pixels inside it until it stops moving, so that pixels joined to the blob outside the
@@ -1113,8 +1113,8 @@ def _trim_to_ellipse(alpha: NDArray, start: NDArray, shape: NDArray, margin: flo
 
     Returns
     -------
-    (m00, centre (2,), moments (2, 2)) of the pixels inside the final window, or None when the
-    shape is singular or the window holds too little of the blob.
+    (m00, centre (2,)) of the pixels inside the final window, or None when the shape is
+    singular or the window holds too little of the blob.
     """
     det = float(np.linalg.det(shape))
     if not (np.all(np.isfinite(shape)) and det > 1e-9):
@@ -1125,27 +1125,20 @@ def _trim_to_ellipse(alpha: NDArray, start: NDArray, shape: NDArray, margin: flo
     xs, ys = xs.astype(float), ys.astype(float)
     c = np.asarray(start, float)
     r2 = (2.0 * margin) ** 2
-    for _ in range(iterations):
+    moved = math.inf
+    # one window more than moves: the centroid returned is that of the window the last move
+    # placed
+    for step in range(iterations + 1):
         dx, dy = xs - c[0], ys - c[1]
         keep = inv[0, 0] * dx * dx + 2 * inv[0, 1] * dx * dy + inv[1, 1] * dy * dy <= r2
         m00 = float(w[keep].sum())
         if m00 <= 1.0:
             return None
         new = np.array([np.dot(w[keep], xs[keep]), np.dot(w[keep], ys[keep])]) / m00
+        if moved < 1e-3 or step == iterations:
+            return m00, new
         moved = float(np.hypot(*(new - c)))
         c = new
-        if moved < 1e-3:
-            break
-    dx, dy = xs - c[0], ys - c[1]
-    keep = inv[0, 0] * dx * dx + 2 * inv[0, 1] * dx * dy + inv[1, 1] * dy * dy <= r2
-    wk = w[keep]
-    m00 = float(wk.sum())
-    if m00 <= 1.0:
-        return None
-    c = np.array([np.dot(wk, xs[keep]), np.dot(wk, ys[keep])]) / m00
-    dx, dy = xs[keep] - c[0], ys[keep] - c[1]
-    mom = np.array([[np.dot(wk, dx * dx), np.dot(wk, dx * dy)], [np.dot(wk, dx * dy), np.dot(wk, dy * dy)]]) / m00
-    return m00, c, mom
 
 
 def measure_disc(path, camera, search: SearchResult, *, before: int = MEASURE_BEFORE, after: int = MEASURE_AFTER,
