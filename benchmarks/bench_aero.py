@@ -49,7 +49,8 @@ def compare_table(results, reference) -> dict:
             continue
         ref = dict(zip(("Cl", "Cd", "Cm"), (float(v[0]) for v in reference.coefficients(np.radians([r.alpha])))))
         row = {"alpha": r.alpha, "status": r.status, "iterations": r.iterations, "cells": r.cells,
-               "wall_time_s": round(r.wall_time, 1), "y_plus_mean": round(r.y_plus, 1)}
+               "wall_time_s": round(r.wall_time, 1), "y_plus_mean": round(r.y_plus, 1),
+               "layers_added": round(r.layers_added, 2) if np.isfinite(r.layers_added) else None}
         for k in ("Cl", "Cd", "Cm"):
             row[k] = round(getattr(r, k), 5)
             row[f"{k}_published"] = round(ref[k], 5)

@@ -212,6 +212,29 @@ def test_residuals_limit_convergence(tmp_path):
     assert r.residuals == {"Ux": 0.9, "p": pytest.approx(2.7)}
 
 
+def test_layers_snappy_added_are_reported(tmp_path):
+    sweep = fake_sweep(tmp_path, alphas=(0.0, 5.0))
+    converge(sweep.case_dir(0), 0.1, 0.04, -0.02)
+    converge(sweep.case_dir(5), 0.3, 0.07, 0.01)
+    # the table of a 15-layer dd2 case's log (OpenFOAM v1912, two ranks), after another
+    # layer table without the disc row's numbers
+    (sweep.case_dir(0) / "log.snappyHexMesh").write_text(
+        "Layer addition iteration 14\n"
+        "patch faces    layers   overall thickness\n"
+        "                       [m]       [%]\n"
+        "----- -----    ------   ---       ---\n"
+        "disc 111536   6.66     0.00151   68.1    \n\n"
+        "Layer mesh : cells:1618802  faces:5037181  points:1807927\nEnd\n")
+    (sweep.case_dir(5) / "log.snappyHexMesh").write_text("Finished meshing in = 400 s.\nEnd\n")
+    got = {r.alpha: r for r in aero.sweep_results(sweep)}
+    assert (got[0].layers_added, got[0].layer_thickness) == (6.66, 68.1)
+    assert math.isnan(got[5].layers_added) and math.isnan(got[5].layer_thickness)
+    aero.write_report(sweep.root, list(got.values()))
+    report = (sweep.root / "report.md").read_text().splitlines()
+    assert "layers (thickness %)" in report[0]
+    assert "| 6.66 (68.1 %) |" in report[2] and "| 5 | converged |" in report[3] and "%" not in report[3]
+
+
 def test_merge_table_fills_outside_cfd_range():
     ref = load_disc("cd1")
     a, cl, cd, cm = aero.merge_table([-10, 0, 10, 30], [-0.2, 0.1, 0.5, 1.8], [0.08, 0.04, 0.13, 0.8],

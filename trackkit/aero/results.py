@@ -70,6 +70,12 @@ class AngleResult:
         Mean y+ on the disc at the last write (NaN when unknown).
     cells : int
         Cells of the mesh (0 when unknown).
+    layers_added : float
+        Prism layers snappyHexMesh added on the disc, mean over its faces (NaN when the case
+        asks for none or the mesher has not reported them); fewer than the preset's ``layers``
+        where it collapsed them (thin gaps, sharp corners).
+    layer_thickness : float
+        Their overall thickness as a percentage of the thickness asked for (NaN as above).
     wall_time : float
         Seconds spent in the OpenFOAM tools in the last run (0 when unknown).
     """
@@ -86,6 +92,8 @@ class AngleResult:
     residuals: dict = field(default_factory=dict)
     y_plus: float = math.nan
     cells: int = 0
+    layers_added: float = math.nan
+    layer_thickness: float = math.nan
     wall_time: float = 0.0
 
     @property
@@ -220,6 +228,25 @@ def read_cells(case: str | Path) -> int:
     return 0
 
 
+def read_layers(case: str | Path) -> tuple[float, float]:
+    """Mean prism layers on the disc and their thickness (% of that asked for), or NaNs.
+
+    From the table snappyHexMesh prints after adding layers (``log.snappyHexMesh``)::
+
+        patch faces    layers   overall thickness
+                               [m]       [%]
+        ----- -----    ------   ---       ---
+        disc 111536   6.66     0.00151   68.1
+    """
+    log = Path(case) / "log.snappyHexMesh"
+    if log.is_file():
+        rows = re.findall(r"^disc\s+\d+\s+(\S+)\s+\S+\s+(\S+)\s*$",
+                          log.read_text(encoding="utf-8", errors="replace"), re.M)
+        if rows and all(_is_number(value) for value in rows[-1]):
+            return float(rows[-1][0]), float(rows[-1][1])
+    return math.nan, math.nan
+
+
 def _is_number(text: str) -> bool:
     try:
         float(text)
@@ -258,7 +285,9 @@ def analyse_case(case: str | Path, preset: Preset, alpha: float | None = None) -
         except (OSError, KeyError, ValueError):
             raise ValueError(f"{case}: no alpha.json; not a case written by trackkit.aero") from None
     state = read_status(case)
+    layers_added, layer_thickness = read_layers(case)
     common = dict(alpha=float(alpha), case=str(case), cells=read_cells(case),
+                  layers_added=layers_added, layer_thickness=layer_thickness,
                   wall_time=float(state.get("wall_time", 0.0)),
                   residuals=read_residuals(case / "log.simpleFoam"), y_plus=read_y_plus(case))
     try:
@@ -336,13 +365,15 @@ def write_report(root: str | Path, results: list[AngleResult]) -> Path:
     root = Path(root)
     table = pd.DataFrame([r.row() for r in sorted(results, key=lambda r: r.alpha)])
     atomic_write_text(root / "report.csv", table.to_csv(index=False))
-    lines = ["| alpha | status | iter | Cl | Cd | Cm | spread Cl/Cd/Cm | max residual | y+ | cells | message |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| alpha | status | iter | Cl | Cd | Cm | spread Cl/Cd/Cm | max residual | y+ | layers (thickness %) "
+             "| cells | message |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(results, key=lambda r: r.alpha):
         s = r.spread
         spread = "/".join(f"{s[k]:.2g}" for k in ("Cl", "Cd", "Cm")) if s else ""
         resid = f"{max(r.residuals.values()):.2g}" if r.residuals else ""
+        layers = f"{r.layers_added:.3g} ({r.layer_thickness:.3g} %)" if math.isfinite(r.layers_added) else ""
         lines.append(f"| {r.alpha:g} | {r.status} | {r.iterations} | {r.Cl:.4f} | {r.Cd:.4f} | "
-                     f"{r.Cm:.4f} | {spread} | {resid} | {r.y_plus:.3g} | {r.cells} | {r.message} |")
+                     f"{r.Cm:.4f} | {spread} | {resid} | {r.y_plus:.3g} | {layers} | {r.cells} | {r.message} |")
     atomic_write_text(root / "report.md", "\n".join(lines) + "\n")
     return root / "report.csv"
