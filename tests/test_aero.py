@@ -318,6 +318,13 @@ def test_cli_layers_override_the_preset(tmp_path, capsys):
     assert "addLayers       true;" in snappy and "nSurfaceLayers 3;" in snappy
     assert main(["aero", "case", str(stl), "--out", str(tmp_path / "t"), "--layers", "-1"]) == 2
     assert "layers must be a non-negative integer" in capsys.readouterr().err
+    # a thin stack: 8 layers growing 1.4 times to a quarter of the surface cell
+    assert main(["aero", "case", str(stl), "--out", str(tmp_path / "u"), "--alphas", "0", "--layers", "8",
+                 "--layer-expansion", "1.4", "--final-layer", "0.25"]) == 0
+    assert "preset coarse (layers=8, layer_expansion=1.4, final_layer=0.25)" in capsys.readouterr().out
+    snappy = (aero.load_sweep(tmp_path / "u").case_dir(0) / "system" / "snappyHexMeshDict").read_text()
+    assert re.search(r"expansionRatio\s+1\.4;", snappy) and re.search(r"finalLayerThickness\s+0\.25;", snappy)
+    assert re.search(r"expansionRatio\s+1\.15;", (sweep.case_dir(0) / "system" / "snappyHexMeshDict").read_text())
 
 
 def test_presets_validate():
@@ -329,6 +336,10 @@ def test_presets_validate():
         "coarse (layers=3, min_iterations=300)"
     with pytest.raises(ValueError, match="curvature_level"):
         aero.PRESETS["coarse"].with_(curvature_level=6)  # below surface_level 7
+    with pytest.raises(ValueError, match="layer_expansion"):
+        aero.PRESETS["coarse"].with_(layer_expansion=0.9)
+    with pytest.raises(ValueError, match="final_layer"):
+        aero.PRESETS["coarse"].with_(final_layer=0.0)
     with pytest.raises(ValueError, match="preset"):
         aero.get_preset("medium")
 

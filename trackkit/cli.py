@@ -198,6 +198,10 @@ def _aero_case_args(p):
                    help="angles of attack, degrees: -10,0,10 or -10:30:5 (default -10:30:5)")
     p.add_argument("--layers", type=int, default=None,
                    help="prism layers on the disc, overriding the preset's (docs/aero.md: what they change)")
+    p.add_argument("--layer-expansion", type=float, default=None,
+                   help="thickness ratio of neighbouring prism layers (preset 1.15)")
+    p.add_argument("--final-layer", type=float, default=None,
+                   help="outermost prism layer's thickness, share of the surface cell (preset 0.4)")
     p.add_argument("--ranks", type=int, default=1, help="MPI ranks per angle (default 1)")
     p.add_argument("--upside-down", action="store_true", help="the file's top is toward -z")
 
@@ -248,8 +252,9 @@ def _aero_sweep_dirs(args) -> list[tuple[Path, Path]]:
 def _aero_preset(args):
     from trackkit.aero import get_preset
 
-    preset = get_preset(args.preset)
-    return preset if args.layers is None else preset.with_(layers=args.layers)
+    changes = {key: value for key, value in (("layers", args.layers), ("layer_expansion", args.layer_expansion),
+                                             ("final_layer", args.final_layer)) if value is not None}
+    return get_preset(args.preset).with_(**changes)
 
 
 def cmd_aero(args) -> int:

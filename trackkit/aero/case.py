@@ -382,8 +382,8 @@ addLayersControls
 {{
     relativeSizes       true;
     layers {{ disc {{ nSurfaceLayers {layers}; }} }}
-    expansionRatio      1.15;
-    finalLayerThickness 0.4;
+    expansionRatio      {preset.layer_expansion:g};
+    finalLayerThickness {preset.final_layer:g};
     minThickness        0.05;
     nGrow               0;
     featureAngle        150;

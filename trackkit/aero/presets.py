@@ -49,6 +49,14 @@ class Preset:
         D behind the disc centre.
     layers : int
         Prism layers on the disc (0: none, wall functions on the snapped cells).
+    layer_expansion : float
+        Thickness ratio of neighbouring layers (1 or more), outward.
+    final_layer : float
+        Thickness of the outermost layer as a share of the surface cell; the first layer is
+        ``final_layer / layer_expansion ** (layers - 1)`` of it and the stack about
+        ``final_layer * layer_expansion / (layer_expansion - 1)``. A stack much thicker than a
+        cell makes snappyHexMesh collapse layers where moving the mesh away spoils its cells
+        (``AngleResult.layers_added`` reports what it kept).
     iterations : int
         SIMPLE iterations (the solver stops earlier when the residual controls are met).
     write_interval : int
@@ -89,6 +97,8 @@ class Preset:
     max_residual: float = 1e-2
     min_iterations: int | None = None
     curvature_level: int | None = None
+    layer_expansion: float = 1.15
+    final_layer: float = 0.4
     speed: float = 26.9
     nu: float = 1.5e-5
     turbulence_intensity: float = 0.01
@@ -96,7 +106,7 @@ class Preset:
 
     def __post_init__(self) -> None:
         for key in ("upstream", "downstream", "half_width", "cells_per_diameter", "wake_length",
-                    "speed", "nu", "turbulence_intensity", "viscosity_ratio", "max_residual"):
+                    "speed", "nu", "turbulence_intensity", "viscosity_ratio", "max_residual", "final_layer"):
             value = getattr(self, key)
             if not isinstance(value, (int, float)) or not value > 0:
                 raise ValueError(f"preset {self.name!r}: {key} must be a positive number, got {value!r}")
@@ -108,6 +118,9 @@ class Preset:
             value = getattr(self, key)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"preset {self.name!r}: {key} must be a positive integer, got {value!r}")
+        if not (isinstance(self.layer_expansion, (int, float)) and self.layer_expansion >= 1):
+            raise ValueError(f"preset {self.name!r}: layer_expansion must be a number of at least 1, "
+                             f"got {self.layer_expansion!r}")
         if self.curvature_level is not None and not (
                 isinstance(self.curvature_level, int) and self.curvature_level >= self.surface_level):
             raise ValueError(f"preset {self.name!r}: curvature_level must be None or an integer of at "
