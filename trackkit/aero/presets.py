@@ -161,7 +161,8 @@ PRESETS: dict[str, Preset] = {
                     window=30, tolerance={"Cl": 0.1, "Cd": 0.05, "Cm": 0.05}, max_residual=0.5),
     # 0.88-1.06 M cells on dd2: level 7 (0.82 mm) on the surface from a D/2 background, so the
     # thin flight plate survives snapping; wall functions, no layers (layers=3 measured: better
-    # at -5 degrees and on C_M, worse on C_L and C_D at 0-10 degrees; docs/aero.md).
+    # at -5 degrees and on C_M, worse on C_L and C_D at 0-10 degrees; 8 layers to y+ ~ 1 at 0
+    # degrees: C_L within 4 % of no layers; docs/aero.md).
     "coarse": Preset(name="coarse", upstream=5.0, downstream=15.0, half_width=5.0,
                      cells_per_diameter=2.0, surface_level=7, feature_level=7, near_level=5,
                      wake_level=4, wake_length=3.0, layers=0, iterations=1000, write_interval=250,
