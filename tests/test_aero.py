@@ -216,16 +216,21 @@ def test_layers_snappy_added_are_reported(tmp_path):
     sweep = fake_sweep(tmp_path, alphas=(0.0, 5.0))
     converge(sweep.case_dir(0), 0.1, 0.04, -0.02)
     converge(sweep.case_dir(5), 0.3, 0.07, 0.01)
-    # the table of a 15-layer dd2 case's log (OpenFOAM v1912, two ranks), after another
-    # layer table without the disc row's numbers
+    # the two tables of a 15-layer dd2 case's log (OpenFOAM v1912, two ranks): what is asked
+    # for, then what was added
+    asked = ("patch faces    layers avg thickness[m]\n"
+             "                      near-wall overall\n"
+             "----- -----    ------ --------- -------\n"
+             "disc 111536   15     4.65e-05  0.00221 \n")
     (sweep.case_dir(0) / "log.snappyHexMesh").write_text(
-        "Layer addition iteration 14\n"
+        asked + "Layer addition iteration 14\n"
         "patch faces    layers   overall thickness\n"
         "                       [m]       [%]\n"
         "----- -----    ------   ---       ---\n"
         "disc 111536   6.66     0.00151   68.1    \n\n"
         "Layer mesh : cells:1618802  faces:5037181  points:1807927\nEnd\n")
-    (sweep.case_dir(5) / "log.snappyHexMesh").write_text("Finished meshing in = 400 s.\nEnd\n")
+    # stopped while adding layers: none were added
+    (sweep.case_dir(5) / "log.snappyHexMesh").write_text(asked + "Layer addition iteration 0\n")
     got = {r.alpha: r for r in aero.sweep_results(sweep)}
     assert (got[0].layers_added, got[0].layer_thickness) == (6.66, 68.1)
     assert math.isnan(got[5].layers_added) and math.isnan(got[5].layer_thickness)

@@ -237,10 +237,14 @@ def read_layers(case: str | Path) -> tuple[float, float]:
                                [m]       [%]
         ----- -----    ------   ---       ---
         disc 111536   6.66     0.00151   68.1
+
+    Not from the table of what is asked for, which it prints before (``avg thickness[m]``,
+    ``near-wall overall``): a mesher stopped in between has added none.
     """
     log = Path(case) / "log.snappyHexMesh"
     if log.is_file():
-        rows = re.findall(r"^disc\s+\d+\s+(\S+)\s+\S+\s+(\S+)\s*$",
+        rows = re.findall(r"^patch\s+faces\s+layers\s+overall thickness\s*\n\s*\[m\]\s+\[%\]\s*\n[-\s]+\n"
+                          r"(?:\S+\s+\S+\s+\S+\s+\S+\s+\S+\s*\n)*?disc\s+\d+\s+(\S+)\s+\S+\s+(\S+)\s*$",
                           log.read_text(encoding="utf-8", errors="replace"), re.M)
         if rows and all(_is_number(value) for value in rows[-1]):
             return float(rows[-1][0]), float(rows[-1][1])
