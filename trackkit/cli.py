@@ -252,8 +252,9 @@ def _aero_sweep_dirs(args) -> list[tuple[Path, Path]]:
 def _aero_preset(args):
     from trackkit.aero import get_preset
 
-    changes = {key: value for key, value in (("layers", args.layers), ("layer_expansion", args.layer_expansion),
-                                             ("final_layer", args.final_layer)) if value is not None}
+    # the options are named after the preset fields they change
+    changes = {key: getattr(args, key) for key in ("layers", "layer_expansion", "final_layer")
+               if getattr(args, key) is not None}
     return get_preset(args.preset).with_(**changes)
 
 

@@ -54,9 +54,9 @@ class Preset:
     final_layer : float
         Thickness of the outermost layer as a share of the surface cell; the first layer is
         ``final_layer / layer_expansion ** (layers - 1)`` of it and the stack about
-        ``final_layer * layer_expansion / (layer_expansion - 1)``. A stack much thicker than a
-        cell makes snappyHexMesh collapse layers where moving the mesh away spoils its cells
-        (``AngleResult.layers_added`` reports what it kept).
+        ``final_layer * layer_expansion / (layer_expansion - 1)`` (for many layers). A stack
+        much thicker than a cell makes snappyHexMesh collapse layers where moving the mesh away
+        spoils its cells (``AngleResult.layers_added`` reports what it kept).
     iterations : int
         SIMPLE iterations (the solver stops earlier when the residual controls are met).
     write_interval : int

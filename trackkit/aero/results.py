@@ -243,11 +243,11 @@ def read_layers(case: str | Path) -> tuple[float, float]:
     """
     log = Path(case) / "log.snappyHexMesh"
     if log.is_file():
-        rows = re.findall(r"^patch\s+faces\s+layers\s+overall thickness\s*\n\s*\[m\]\s+\[%\]\s*\n[-\s]+\n"
-                          r"(?:\S+\s+\S+\s+\S+\s+\S+\s+\S+\s*\n)*?disc\s+\d+\s+(\S+)\s+\S+\s+(\S+)\s*$",
-                          log.read_text(encoding="utf-8", errors="replace"), re.M)
-        if rows and all(_is_number(value) for value in rows[-1]):
-            return float(rows[-1][0]), float(rows[-1][1])
+        text = log.read_text(encoding="utf-8", errors="replace")
+        headers = list(re.finditer(r"^patch\s+faces\s+layers\s+overall thickness", text, re.M))
+        row = re.search(r"^disc\s+\d+\s+(\S+)\s+\S+\s+(\S+)\s*$", text[headers[-1].end():], re.M) if headers else None
+        if row and all(_is_number(value) for value in row.groups()):
+            return float(row[1]), float(row[2])
     return math.nan, math.nan
 
 
